@@ -1,0 +1,288 @@
+"""Expert demonstrations D = {zeta_i}, zeta_i = {(o_t, l_t, a_t)} (paper section III-E, eq. 13).
+
+Every demonstration is one sub-task of one expert episode: the RGB-D observation before the step,
+the instruction, the pick and place pixels, and (built on the fly) the Gaussian ground-truth heatmaps
+Q^gt_pick and Q^gt_place (sigma 5 px at 224 px, peak 1, as in BiFold; FACTS.md).
+
+Splits (section IV-A):
+- train: seen wording, every plan and mirror variant of tasks.py, unseen-task steps never stored;
+  garment seeds below TEST_SEED_BASE;
+- test SI / UI / UT: the plans' seen-task steps in seen wording (SI) or unseen wording (UI), and the
+  unseen-task steps in seen wording (UT); garment seeds from TEST_SEED_BASE on.
+
+On disk (a folder):
+- shard_00000.npz ...: arrays rgb (K, H, W, 3) uint8, depth (K, H, W) float32, pick (K, 2) and
+  place (K, 2) float32 pixels (u, v); written compressed, to a temp name, then renamed;
+- index.json: {"format": "t2f_lite-demos-1", "image_size", "n", "shards": [{"file", "n"}],
+  "demos": [{"shard", "row", "task", "garment", "step", "condition", "instruction", "pick_part",
+  "place_part", "seed"}]}, written last (atomically), so a folder with an index is complete.
+"""
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import zipfile
+from pathlib import Path
+
+import numpy as np
+
+from . import language as L
+from .camera import CAMERA_HEIGHT_M, IMAGE_SIZE, project
+from .cloth import copy_cloth, make_garment, pick_place
+from .io import atomic_path, write_json
+from .render import render
+from .tasks import TASK_NAMES, TASKS, oracle_action, training_plans
+
+FORMAT = "t2f_lite-demos-1"
+TEST_SEED_BASE = 1_000_000
+SHARD_SIZE = 64
+CONDITIONS = ("train", "SI", "UI", "UT")
+
+
+def gaussian_heatmap(uv: np.ndarray, size: int = IMAGE_SIZE, sigma_px: float | None = None) -> np.ndarray:
+    """Ground-truth heatmap (H, W) float32: a Gaussian at pixel uv = (u, v), peak 1.
+
+    sigma defaults to 5 px at 224 px, scaled with the image size.
+    """
+    uv = np.asarray(uv, dtype=np.float64).reshape(2)
+    if not np.all(np.isfinite(uv)):
+        raise ValueError(f"heatmap centre must be finite, got {uv.tolist()}")
+    s = 5.0 * size / 224.0 if sigma_px is None else float(sigma_px)
+    x = np.arange(size, dtype=np.float64)
+    gx = np.exp(-0.5 * ((x - uv[0]) / s) ** 2)
+    gy = np.exp(-0.5 * ((x - uv[1]) / s) ** 2)
+    return np.outer(gy, gx).astype(np.float32)
+
+
+def surface_pixel(xy: np.ndarray, depth: np.ndarray) -> np.ndarray:
+    """The pixel (u, v) at which the camera sees the cloth or table surface above table point xy.
+
+    Projects (x, y, z) with z read from the depth image at the first projection, so that the pixel
+    and the depth there unproject to the same 3D point (pixel -> 3D, section III-D).
+    """
+    size = depth.shape[0]
+    uv, _ = project(np.array([[xy[0], xy[1], 0.0]]), size)
+    u, v = np.clip(np.round(uv[0]).astype(int), 0, size - 1)
+    z = CAMERA_HEIGHT_M - float(depth[v, u])
+    uv, _ = project(np.array([[xy[0], xy[1], z]]), size)
+    return uv[0]
+
+
+def episode(task: str, steps: tuple, seed: int, size: int = IMAGE_SIZE) -> list[dict]:
+    """Run the expert through `steps` from garment seed `seed`; one record per step.
+
+    Each record: rgb, depth (the observation before the step), pick / place pixels, the sub-task,
+    and its index. Unseen-task steps are run too (the states after them are real), flagged.
+    """
+    t = TASKS[task]
+    cloth = make_garment(t.garment, seed)
+    out = []
+    for i, sub in enumerate(steps):
+        rgb, depth = render(cloth, size)
+        pick, place = oracle_action(cloth, sub)
+        h = cloth.height[cloth.keypoints[sub.pick]]
+        pick_px = project(np.array([[pick[0], pick[1], h]]), size)[0][0]
+        place_px = surface_pixel(place, depth)
+        out.append({"rgb": rgb, "depth": depth, "pick": pick_px.astype(np.float32),
+                    "place": place_px.astype(np.float32), "sub": sub, "step": i})
+        pick_place(cloth, pick, place)
+    return out
+
+
+def _episode_plan(condition: str, k: int, rng: np.random.Generator) -> tuple[str, tuple, int]:
+    """Episode k of a condition: (task, steps, garment seed), deterministic in (rng, k)."""
+    task = TASK_NAMES[k % len(TASK_NAMES)]
+    if condition == "train":
+        plans = training_plans(task)
+        steps = plans[int(rng.integers(len(plans)))]
+        seed = int(rng.integers(0, TEST_SEED_BASE))
+    else:
+        steps = TASKS[task].steps
+        seed = TEST_SEED_BASE + int(rng.integers(0, TEST_SEED_BASE))
+    return task, steps, seed
+
+
+def _keep(condition: str, sub) -> bool:
+    return sub.unseen if condition == "UT" else not sub.unseen
+
+
+def _wording(condition: str) -> str:
+    return "unseen" if condition == "UI" else "seen"
+
+
+def make_shard(condition: str, seed: int, shard: int, n: int, size: int = IMAGE_SIZE) -> list[dict]:
+    """The demonstrations of one shard: n records from episodes seeded by (seed, condition, shard)."""
+    rng = np.random.default_rng([int(seed), CONDITIONS.index(condition), int(shard)])
+    demos: list[dict] = []
+    k = 0
+    while len(demos) < n:
+        task, steps, gseed = _episode_plan(condition, shard * 7 + k, rng)
+        k += 1
+        garment = TASKS[task].garment
+        for rec in episode(task, steps, gseed, size):
+            sub = rec["sub"]
+            if not _keep(condition, sub):
+                continue
+            rec["instruction"] = L.instruction(sub.pick, sub.place, garment, _wording(condition), rng)
+            rec.update(task=task, garment=garment, condition=condition, seed=gseed)
+            demos.append(rec)
+            if len(demos) == n:
+                break
+    return demos
+
+
+def _write_shard(args: tuple) -> list[dict]:
+    out_dir, condition, seed, shard, n, size = args
+    demos = make_shard(condition, seed, shard, n, size)
+    name = f"shard_{shard:05d}.npz"
+    with atomic_path(Path(out_dir) / name) as tmp:
+        np.savez_compressed(tmp, rgb=np.stack([d["rgb"] for d in demos]),
+                            depth=np.stack([d["depth"] for d in demos]),
+                            pick=np.stack([d["pick"] for d in demos]),
+                            place=np.stack([d["place"] for d in demos]))
+    return [{"shard": shard, "row": r, "task": d["task"], "garment": d["garment"],
+             "step": d["step"], "condition": d["condition"], "instruction": d["instruction"],
+             "pick_part": d["sub"].pick, "place_part": d["sub"].place, "seed": d["seed"]}
+            for r, d in enumerate(demos)]
+
+
+def generate(out_dir: str | os.PathLike, n: int, seed: int = 0, condition: str = "train",
+             size: int = IMAGE_SIZE, workers: int = 2, progress: bool = True) -> Path:
+    """Generate n demonstrations of a condition (train | SI | UI | UT) into out_dir; returns it.
+
+    Shards are made in `workers` processes; memory stays flat in n (only the index is kept).
+    """
+    if condition not in CONDITIONS:
+        raise ValueError(f"condition must be one of {CONDITIONS}, got {condition!r}")
+    if not isinstance(n, (int, np.integer)) or n < 1:
+        raise ValueError(f"n must be a positive integer, got {n!r}")
+    out = Path(out_dir)
+    out.mkdir(parents=True, exist_ok=True)
+    jobs = [(str(out), condition, seed, s, min(SHARD_SIZE, n - s * SHARD_SIZE), size)
+            for s in range((n + SHARD_SIZE - 1) // SHARD_SIZE)]
+    records: list[dict] = []
+    bar = _progress(len(jobs), f"demos ({condition})", progress)
+    if workers > 1 and len(jobs) > 1:
+        import multiprocessing as mp
+
+        with mp.get_context("fork").Pool(workers) as pool:
+            for recs in pool.imap(_write_shard, jobs):
+                records.extend(recs)
+                bar.update(1)
+    else:
+        for job in jobs:
+            records.extend(_write_shard(job))
+            bar.update(1)
+    bar.close()
+    write_json(out / "index.json", {
+        "format": FORMAT, "image_size": size, "n": len(records), "condition": condition,
+        "seed": seed, "shards": [{"file": f"shard_{j[3]:05d}.npz", "n": j[4]} for j in jobs],
+        "demos": records}, indent=None)
+    return out
+
+
+def _progress(total: int, desc: str, enabled: bool):
+    try:
+        from tqdm.auto import tqdm
+
+        return tqdm(total=total, desc=desc, disable=not enabled, unit="shard")
+    except ImportError:  # pragma: no cover - tqdm is in environment.txt
+        class _Null:
+            def update(self, k): ...
+            def close(self): ...
+        return _Null()
+
+
+def load_index(root: str | os.PathLike) -> dict:
+    """Read a demonstration folder's index.json, with clear errors for a missing or damaged one."""
+    path = Path(root) / "index.json"
+    if not path.is_file():
+        raise FileNotFoundError(f"no demonstrations at {root}: {path} is missing "
+                                "(make them with: python -m t2f_lite dataset --out DIR --n N)")
+    try:
+        index = json.loads(path.read_text())
+    except json.JSONDecodeError as exc:
+        raise ValueError(f"damaged index {path}: {exc}") from None
+    if index.get("format") != FORMAT:
+        raise ValueError(f"{path} is not a t2f_lite demonstration index (format {index.get('format')!r})")
+    return index
+
+
+def load_shard(root: str | os.PathLike, name: str) -> dict:
+    """Load one shard's arrays; a damaged or truncated shard raises a ValueError naming it."""
+    path = Path(root) / name
+    try:
+        with np.load(path) as z:
+            return {k: z[k] for k in ("rgb", "depth", "pick", "place")}
+    except FileNotFoundError:
+        raise FileNotFoundError(f"shard {path} is missing") from None
+    except (zipfile.BadZipFile, ValueError, KeyError, OSError, EOFError) as exc:
+        raise ValueError(f"damaged shard {path}: {type(exc).__name__}: {exc}") from None
+
+
+def _torch_dataset_base():
+    try:
+        from torch.utils.data import Dataset
+        return Dataset
+    except ImportError:  # pragma: no cover
+        return object
+
+
+class DemoDataset(_torch_dataset_base()):
+    """A demonstration folder as a lazily loaded torch Dataset (one shard in memory at a time).
+
+    Item: {"rgb": (H, W, 3) uint8, "depth": (H, W) float32, "instruction": str, "pick": (2,),
+    "place": (2,) float32 pixels, "heat_pick", "heat_place": (H, W) float32, "task": str,
+    "condition": str, "step": int} (numpy arrays; the model's collate function makes tensors).
+    """
+
+    def __init__(self, root: str | os.PathLike, heatmaps: bool = True):
+        self.root = Path(root)
+        self.index = load_index(self.root)
+        self.demos = self.index["demos"]
+        self.shards = [s["file"] for s in self.index["shards"]]
+        self.size = int(self.index["image_size"])
+        self.heatmaps = heatmaps
+        self._cache: tuple[int, dict] | None = None
+
+    def __len__(self) -> int:
+        return len(self.demos)
+
+    def _shard(self, i: int) -> dict:
+        if self._cache is None or self._cache[0] != i:
+            self._cache = (i, load_shard(self.root, self.shards[i]))
+        return self._cache[1]
+
+    def __getitem__(self, k: int) -> dict:
+        if not 0 <= k < len(self.demos):
+            raise IndexError(f"demo {k} out of range 0..{len(self.demos) - 1}")
+        meta = self.demos[k]
+        arr = self._shard(meta["shard"])
+        r = meta["row"]
+        item = {"rgb": arr["rgb"][r], "depth": arr["depth"][r], "pick": arr["pick"][r],
+                "place": arr["place"][r], "instruction": meta["instruction"], "task": meta["task"],
+                "condition": meta["condition"], "step": meta["step"]}
+        if self.heatmaps:
+            item["heat_pick"] = gaussian_heatmap(item["pick"], self.size)
+            item["heat_place"] = gaussian_heatmap(item["place"], self.size)
+        return item
+
+
+def cli(argv: list[str]) -> int:
+    """`python -m t2f_lite dataset --out DIR --n N --seed S [--condition train|SI|UI|UT]`."""
+    ap = argparse.ArgumentParser(prog="python -m t2f_lite dataset", description=cli.__doc__)
+    ap.add_argument("--out", required=True, help="output folder")
+    ap.add_argument("--n", type=int, required=True, help="number of demonstrations")
+    ap.add_argument("--seed", type=int, default=0)
+    ap.add_argument("--condition", default="train", choices=CONDITIONS)
+    ap.add_argument("--size", type=int, default=IMAGE_SIZE, help="image side in pixels")
+    ap.add_argument("--workers", type=int, default=2)
+    a = ap.parse_args(argv)
+    try:
+        out = generate(a.out, a.n, a.seed, a.condition, a.size, a.workers)
+    except ValueError as exc:
+        print(f"error: {exc}")
+        return 2
+    print(f"wrote {a.n} {a.condition} demonstrations to {out}")
+    return 0

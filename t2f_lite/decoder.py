@@ -1,0 +1,69 @@
+"""Action decoding (paper section III-C, eqs. 9-12) and the training loss (section III-E, eq. 14).
+
+Two identical CUN decoders (Convolutional Upsampling Networks), one per branch, map the fused visual
+tokens F_hat (B, P+1, D) to logits (B, H, W): the t_o row is dropped, the P tokens are reshaped to
+their g x g patch grid (B, D, g, g), and stacked 1x1 convolutions alternate with upsampling:
+
+    1x1 conv D -> C, GELU          at g x g (14 x 14)
+    1x1 conv C -> C * 4 * 4, then depth-to-space x 4      -> 4g x 4g (56 x 56)
+    1x1 conv C -> C, GELU, 1x1 conv C -> 1                  logits at 56 x 56
+    bilinear upsampling x 4                                  -> H x W (224 x 224)
+
+Stated choice: the first x4 upsampling is a learned sub-pixel step (a 1x1 convolution whose outputs
+are rearranged into a 4 x 4 block of sub-positions per patch, "pixel shuffle") rather than bilinear,
+because a bilinear interpolation of a 14 x 14 map has its maximum at a grid node: the argmax could
+then only land on a patch centre, 16 px = 6.4 cm apart, far coarser than the 1.25 cm success radius.
+Every layer is still a 1x1 convolution; the last upsampling is bilinear, as in the paper.
+
+Eqs. 9-10: Q = sigmoid(phi(F_hat)) (H, W); eqs. 11-12: a = argmax Q (returned as (u, v) pixels,
+u = column, v = row). Eq. 14: L = BCE(Q_pick, Q_pick^gt) + BCE(Q_place, Q_place^gt) against the
+Gaussian targets (sigma 5 px, peak 1). The paper sums over pixels; `heatmap_loss` takes the mean over
+pixels and the batch (the sum divided by B*H*W: the same minimiser, a learning-rate-friendly scale).
+No pos_weight or focal weighting is used.
+"""
+from __future__ import annotations
+
+import torch
+import torch.nn.functional as F
+from torch import nn
+
+
+class CUNDecoder(nn.Module):
+    """phi of eqs. 9-10: fused tokens (B, P+1, D) -> logits (B, H, W). See the module docstring."""
+
+    def __init__(self, dim: int, grid: int, image_size: int, channels: int = 16, shuffle: int = 4) -> None:
+        super().__init__()
+        self.grid, self.image_size, self.shuffle = grid, image_size, shuffle
+        self.c = channels
+        self.conv1 = nn.Conv2d(dim, channels, 1)
+        self.conv2 = nn.Conv2d(channels, channels * shuffle * shuffle, 1)
+        self.conv3 = nn.Conv2d(channels, channels, 1)
+        self.conv4 = nn.Conv2d(channels, 1, 1)
+
+    def forward(self, f_hat: torch.Tensor) -> torch.Tensor:
+        b, n, d = f_hat.shape
+        if n != self.grid * self.grid + 1:
+            raise ValueError(f"CUNDecoder: expected {self.grid * self.grid + 1} tokens (t_o + patches), "
+                             f"got {n}")
+        x = f_hat[:, 1:].transpose(1, 2).reshape(b, d, self.grid, self.grid)   # (B, D, g, g)
+        x = F.gelu(self.conv1(x))
+        x = F.pixel_shuffle(self.conv2(x), self.shuffle)                        # (B, C, 4g, 4g)
+        x = self.conv4(F.gelu(self.conv3(F.gelu(x))))                           # (B, 1, 4g, 4g)
+        x = F.interpolate(x, size=(self.image_size, self.image_size), mode="bilinear",
+                          align_corners=False)
+        return x[:, 0]                                                          # (B, H, W)
+
+
+def heatmap_loss(logit_pick: torch.Tensor, logit_place: torch.Tensor,
+                 gt_pick: torch.Tensor, gt_place: torch.Tensor) -> torch.Tensor:
+    """Eq. 14: BCE(sigmoid(logit_pick), gt_pick) + BCE(sigmoid(logit_place), gt_place), each the
+    mean over the batch and the pixels; all inputs (B, H, W)."""
+    return (F.binary_cross_entropy_with_logits(logit_pick, gt_pick)
+            + F.binary_cross_entropy_with_logits(logit_place, gt_place))
+
+
+def argmax_pixel(heat: torch.Tensor) -> torch.Tensor:
+    """Eqs. 11-12: the pixel of the maximum of each map (B, H, W) -> (B, 2) float (u = col, v = row)."""
+    b, h, w = heat.shape
+    idx = heat.reshape(b, -1).argmax(1)
+    return torch.stack([(idx % w).float(), (idx // w).float()], 1)

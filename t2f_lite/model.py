@@ -1,0 +1,160 @@
+"""The visual perception module M_V assembled (paper section III-C, Figure 3): frozen SigLIP-lite with
+DoRA on the query and value projections of every attention layer, the fusion of eqs. 2-8 and the two
+CUN decoders of eqs. 9-12; `predict` is the policy the evaluation protocol calls.
+
+A checkpoint (save_model / load_model) is a plain dict loadable with torch.load(weights_only=True):
+{"format": FORMAT, "config": {...}, "state_dict": {...}, "meta": {...}}; the config is enough to
+rebuild the network (build_model), so a checkpoint stands alone. The shipped one is
+t2f_lite/assets/perception.pt (how it was made: assets/perception.json).
+"""
+from __future__ import annotations
+
+import os
+from pathlib import Path
+from typing import Callable
+
+import numpy as np
+import torch
+from torch import nn
+
+from . import language as L
+from .decoder import CUNDecoder, argmax_pixel
+from .encoder import EncoderConfig, SigLIPLite, batch_rgbd, tokenize_batch
+from .fusion import Fusion
+from .io import load_torch, save_torch
+from .peft import inject_adapters, trainable_parameters
+
+FORMAT = "t2f_lite.perception/1"
+SHIPPED = Path(__file__).resolve().parent / "assets" / "perception.pt"
+DEFAULT_CONFIG = {"encoder": EncoderConfig().to_dict(), "peft": "dora", "r": 4, "alpha": 8.0,
+                  "fusion": "cross", "d_h": 16, "channels": 16}
+
+
+def segment_masks(ids: torch.Tensor, and_id: int) -> tuple[torch.Tensor, torch.Tensor]:
+    """Section III-C: split token ids (B, T) at the first "and" -> (pick_mask, place_mask) (B, T) bool,
+    the valid tokens before and after it. A row without "and" raises a ValueError."""
+    is_and = ids == and_id
+    if not bool(is_and.any(1).all()):
+        raise ValueError("an instruction has no 'and' token separating the pick and place phrases")
+    first = is_and.int().argmax(1, keepdim=True)                     # (B, 1)
+    pos = torch.arange(ids.shape[1]).unsqueeze(0)
+    valid = ids != 0
+    return valid & (pos < first), valid & (pos > first)
+
+
+class PerceptionModel(nn.Module):
+    """encoder (SigLIPLite), fusion (Fusion), decoders pick / place (CUNDecoder).
+
+    forward(x (B, 4, H, W), ids (B, T)) -> (logit_pick (B, H, W), logit_place (B, H, W)).
+    """
+
+    def __init__(self, config: dict) -> None:
+        super().__init__()
+        self.config = config
+        enc = EncoderConfig(**config["encoder"])
+        self.encoder = SigLIPLite(enc)
+        self.vocab = L.build_vocab()
+        if len(self.vocab) != enc.vocab_size:
+            raise ValueError(f"checkpoint vocabulary size {enc.vocab_size} differs from this "
+                             f"language.py ({len(self.vocab)} words)")
+        self.and_id = self.vocab.index(L.AND)
+        self.fusion = Fusion(enc.dim, config["d_h"], config["fusion"])
+        self.pick_decoder = CUNDecoder(enc.dim, self.encoder.grid, enc.image_size, config["channels"])
+        self.place_decoder = CUNDecoder(enc.dim, self.encoder.grid, enc.image_size, config["channels"])
+
+    def features(self, x: torch.Tensor, ids: torch.Tensor, return_weights: bool = False):
+        f_l, f_o = self.encoder(x, ids)                                     # eq. 1
+        pick_mask, place_mask = segment_masks(ids, self.and_id)
+        return self.fusion(f_o, f_l, pick_mask, place_mask, return_weights)
+
+    def forward(self, x: torch.Tensor, ids: torch.Tensor):
+        f_pick, f_place = self.features(x, ids)
+        return self.pick_decoder(f_pick), self.place_decoder(f_place)
+
+
+def build_model(config: dict | None = None, backbone: dict | None = None, seed: int = 0) -> PerceptionModel:
+    """A perception model from a config (DEFAULT_CONFIG keys), the encoder weights from `backbone`
+    (a SigLIPLite state dict, e.g. from pretrain.py; None = random), adapters injected into the
+    encoder (config["peft"] in none | lora | ia3 | dora | full), everything else trainable."""
+    cfg = {**DEFAULT_CONFIG, **(config or {})}
+    cfg["encoder"] = {**DEFAULT_CONFIG["encoder"], **cfg.get("encoder", {})}
+    torch.manual_seed(seed)
+    model = PerceptionModel(cfg)
+    if backbone is not None:
+        model.encoder.load_state_dict(backbone)
+    inject_adapters(model.encoder, cfg["peft"], r=cfg["r"], alpha=cfg["alpha"])
+    return model
+
+
+def trainable_fraction(model: nn.Module) -> float:
+    """Trainable parameters as a percentage of all parameters."""
+    t, n = trainable_parameters(model)
+    return 100.0 * t / n
+
+
+def save_model(model: PerceptionModel, path: str | os.PathLike, meta: dict | None = None) -> Path:
+    """Write a self-contained checkpoint atomically (config + full state dict + meta)."""
+    return save_torch(path, {"format": FORMAT, "config": model.config,
+                             "state_dict": {k: v.detach().clone() for k, v in model.state_dict().items()},
+                             "meta": meta or {}})
+
+
+def load_model(path: str | os.PathLike | None = None) -> PerceptionModel:
+    """Load a checkpoint (default: the shipped t2f_lite/assets/perception.pt) with weights_only=True.
+
+    A missing file raises FileNotFoundError; a damaged one or one that is not a perception
+    checkpoint raises ValueError naming the file."""
+    path = SHIPPED if path is None else Path(path)
+    ckpt = load_torch(path)
+    if not isinstance(ckpt, dict) or ckpt.get("format") != FORMAT:
+        raise ValueError(f"{path} is not a t2f_lite perception checkpoint (expected format {FORMAT!r})")
+    model = build_model(ckpt["config"])
+    try:
+        model.load_state_dict(ckpt["state_dict"])
+    except RuntimeError as exc:
+        raise ValueError(f"checkpoint {path} does not match its config: {str(exc)[:300]}") from None
+    model.meta = ckpt.get("meta", {})
+    return model.eval()
+
+
+def _check_inputs(model: PerceptionModel, rgb, depth, instruction) -> None:
+    s = model.encoder.cfg.image_size
+    if not isinstance(rgb, np.ndarray) or rgb.shape != (s, s, 3) or rgb.dtype != np.uint8:
+        got = f"{rgb.shape} {rgb.dtype}" if isinstance(rgb, np.ndarray) else type(rgb).__name__
+        raise ValueError(f"predict: rgb must be a ({s}, {s}, 3) uint8 array, got {got}")
+    if not isinstance(depth, np.ndarray) or depth.shape != (s, s) or depth.dtype.kind != "f":
+        got = f"{depth.shape} {depth.dtype}" if isinstance(depth, np.ndarray) else type(depth).__name__
+        raise ValueError(f"predict: depth must be a ({s}, {s}) float array in metres, got {got}")
+    if not np.all(np.isfinite(depth)):
+        raise ValueError("predict: depth contains NaN or infinite values")
+    L.split_instruction(instruction)        # a ValueError if there is no "and"
+
+
+@torch.no_grad()
+def predict(model: PerceptionModel, rgb: np.ndarray, depth: np.ndarray, instruction: str) -> dict:
+    """The perception module on one observation (section III-C, eqs. 1-12).
+
+    rgb (H, W, 3) uint8, depth (H, W) float metres, instruction "Grasp the ... and place it ...".
+    Returns {"pick": (u, v), "place": (u, v)} float pixels (u = column, v = row) and
+    {"heat_pick", "heat_place"}: the sigmoid heatmaps (H, W) float32 numpy arrays.
+    """
+    _check_inputs(model, rgb, depth, instruction)
+    model.eval()
+    x = batch_rgbd(rgb[None], depth[None])
+    ids = tokenize_batch([instruction], model.vocab, model.encoder.cfg.max_len)
+    lp, lq = model(x, ids)
+    hp, hq = torch.sigmoid(lp), torch.sigmoid(lq)
+    pick, place = argmax_pixel(hp)[0], argmax_pixel(hq)[0]
+    return {"pick": (float(pick[0]), float(pick[1])), "place": (float(place[0]), float(place[1])),
+            "heat_pick": hp[0].numpy(), "heat_place": hq[0].numpy()}
+
+
+def model_policy(model: PerceptionModel | None = None) -> Callable:
+    """The protocol's policy: (rgb, depth, instruction) -> (pick (u, v), place (u, v)) pixels."""
+    model = load_model() if model is None else model
+
+    def policy(rgb: np.ndarray, depth: np.ndarray, instruction: str):
+        out = predict(model, rgb, depth, instruction)
+        return out["pick"], out["place"]
+
+    return policy

@@ -1,0 +1,252 @@
+"""Pixel to 3D: camera pixels + depth -> camera, world and robot-base points; hand-eye calibration.
+
+Paper section III-D: "pixel coordinates are first projected into 3D world coordinates using depth data
+and camera intrinsics, and then transformed into the robot base frame via extrinsic calibration";
+section V-A: the real UR5 works "through hand-eye calibration". Frame conventions are those of
+t2f_lite.camera (world: table centre at the origin, z up; camera: OpenCV x right, y down, z forward).
+
+Where the UR5 stands (`base_to_world`). The cloth lies within |x|, |y| <= 0.42 m of the table centre and
+every pick and place is made with the gripper pointing straight down at z = 0, with carries up to 0.2 m.
+A UR5 standing upright cannot serve that square: (1) the tool can reach about 0.85 m, and a base
+beside the table is more than 1 m from the far corners; (2) with the tool pointing down, the point
+above the TCP must stay more than d4 = 0.109 m from the shoulder-pan axis (the standard UR analytic IK
+has no solution inside that cylinder), so an upright base anywhere over the square leaves a hole.
+t2f_lite therefore hangs the arm on its side from an overhead post: the base is at world
+(0, -0.1, 0.7) with its z axis (the shoulder-pan axis) along world +x. The pan axis then runs 0.7 m
+above the table, out of the way of every downward tool pose, and all points of the square at
+z = 0 ... 0.2 m are reachable (bench_robot measures this: `unreachable_subtasks`).
+"""
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from t2f_lite import camera
+
+BASE_POSITION_WORLD = (-0.09, 0.0, 0.7)  # metres
+
+
+def _rot_y(a: float) -> np.ndarray:
+    c, s = math.cos(a), math.sin(a)
+    return np.array([[c, 0.0, s], [0.0, 1.0, 0.0], [-s, 0.0, c]])
+
+
+def base_to_world() -> np.ndarray:
+    """The 4x4 pose of the UR5 base (DH frame 0) in the world frame, T_world_base (see module doc)."""
+    T = np.eye(4)
+    T[:3, :3] = _rot_y(math.pi / 2)  # base z -> world +x, base x -> world -z
+    T[:3, 3] = BASE_POSITION_WORLD
+    return T
+
+
+def world_to_base() -> np.ndarray:
+    """The 4x4 inverse of base_to_world (T_base_world)."""
+    return invert(base_to_world())
+
+
+def camera_to_base() -> np.ndarray:
+    """The true 4x4 pose of the camera in the robot base frame (what hand-eye calibration recovers)."""
+    return world_to_base() @ camera.camera_to_world()
+
+
+def invert(T: np.ndarray) -> np.ndarray:
+    """Inverse of a rigid transform (..., 4, 4): [R^T, -R^T t]."""
+    T = _check_T(T)
+    R, t = T[..., :3, :3], T[..., :3, 3]
+    out = np.zeros_like(T)
+    out[..., :3, :3] = np.swapaxes(R, -1, -2)
+    out[..., :3, 3] = -np.einsum("...ji,...j->...i", R, t)
+    out[..., 3, 3] = 1.0
+    return out
+
+
+def _check_T(T: np.ndarray, name: str = "T") -> np.ndarray:
+    T = np.asarray(T, dtype=np.float64)
+    if T.shape[-2:] != (4, 4):
+        raise ValueError(f"{name} must be a 4x4 homogeneous transform (or a stack (..., 4, 4)), "
+                         f"got shape {T.shape}")
+    if not np.isfinite(T).all():
+        raise ValueError(f"{name} contains NaN or inf")
+    return T
+
+
+def _check_K(K: np.ndarray) -> np.ndarray:
+    K = np.asarray(K, dtype=np.float64)
+    if K.shape != (3, 3) or not np.isfinite(K).all() or K[0, 0] <= 0 or K[1, 1] <= 0:
+        raise ValueError(f"K must be a finite 3x3 pinhole matrix with positive focal lengths, "
+                         f"got {K.tolist() if K.size <= 9 else K.shape}")
+    return K
+
+
+def _check_points(p: np.ndarray, name: str = "points") -> np.ndarray:
+    p = np.asarray(p, dtype=np.float64)
+    if p.ndim == 1 and p.shape[0] == 3:
+        p = p[None]
+    if p.ndim != 2 or p.shape[1] != 3:
+        raise ValueError(f"{name} must have shape (N, 3), got {p.shape}")
+    if not np.isfinite(p).all():
+        raise ValueError(f"{name} contains NaN or inf")
+    return p
+
+
+def pixel_to_camera(u: np.ndarray | float, v: np.ndarray | float, depth: np.ndarray | float,
+                    K: np.ndarray) -> np.ndarray:
+    """Back-project pixels to camera-frame points (N, 3): X = (u - cx) Z / fx, Y = (v - cy) Z / fy, Z.
+
+    u, v: pixel column and row (N,) (or scalars); depth: camera-frame Z in metres (N,), > 0;
+    K: 3x3 intrinsics (t2f_lite.camera.intrinsics(size)).
+    """
+    K = _check_K(K)
+    u, v, d = (np.atleast_1d(np.asarray(x, dtype=np.float64)).reshape(-1) for x in (u, v, depth))
+    if d.size == 1 and u.size > 1:
+        d = np.full(u.size, d[0])
+    if not (u.shape == v.shape == d.shape):
+        raise ValueError(f"u, v and depth must have the same length, got {u.shape}, {v.shape}, "
+                         f"{d.shape}")
+    if not (np.isfinite(u).all() and np.isfinite(v).all() and np.isfinite(d).all()):
+        raise ValueError("u, v and depth must be finite (a NaN depth means the sensor saw nothing)")
+    if (d <= 0).any():
+        raise ValueError(f"depth must be positive metres in front of the camera, got min {d.min()}")
+    X = (u - K[0, 2]) * d / K[0, 0]
+    Y = (v - K[1, 2]) * d / K[1, 1]
+    return np.stack([X, Y, d], axis=1)
+
+
+def camera_to_pixel(points_camera: np.ndarray, K: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Project camera-frame points (N, 3) to pixels: returns (uv (N, 2), depth (N,))."""
+    K = _check_K(K)
+    p = _check_points(points_camera, "points_camera")
+    if (p[:, 2] <= 0).any():
+        raise ValueError("every point must lie in front of the camera (camera-frame Z > 0)")
+    uv = np.stack([K[0, 0] * p[:, 0] / p[:, 2] + K[0, 2], K[1, 1] * p[:, 1] / p[:, 2] + K[1, 2]],
+                  axis=1)
+    return uv, p[:, 2].copy()
+
+
+def transform(T: np.ndarray, points: np.ndarray) -> np.ndarray:
+    """Apply a 4x4 rigid transform T_a_b to points (N, 3) given in frame b; returns (N, 3) in frame a."""
+    T = _check_T(T)
+    if T.shape != (4, 4):
+        raise ValueError(f"T must be a single 4x4 transform, got {T.shape}")
+    p = _check_points(points)
+    return p @ T[:3, :3].T + T[:3, 3]
+
+
+def pixel_to_world(u: np.ndarray | float, v: np.ndarray | float, depth: np.ndarray | float,
+                   size: int = camera.IMAGE_SIZE) -> np.ndarray:
+    """Pixels + depth of a size x size render -> world points (N, 3) (intrinsics, then extrinsics)."""
+    return transform(camera.camera_to_world(), pixel_to_camera(u, v, depth, camera.intrinsics(size)))
+
+
+def pixel_to_base(u: np.ndarray | float, v: np.ndarray | float, depth: np.ndarray | float,
+                  size: int = camera.IMAGE_SIZE, T_base_camera: np.ndarray | None = None) -> np.ndarray:
+    """Pixels + depth -> points (N, 3) in the UR5 base frame, the targets of IK (section III-D).
+
+    T_base_camera defaults to the true extrinsics; pass a hand-eye estimate to use a calibration.
+    """
+    T = camera_to_base() if T_base_camera is None else _check_T(T_base_camera, "T_base_camera")
+    return transform(T, pixel_to_camera(u, v, depth, camera.intrinsics(size)))
+
+
+def world_to_pixel(points_world: np.ndarray, size: int = camera.IMAGE_SIZE
+                   ) -> tuple[np.ndarray, np.ndarray]:
+    """World points (N, 3) -> (uv (N, 2), depth (N,)); the inverse of pixel_to_world."""
+    pc = transform(camera.world_to_camera(), points_world)
+    return camera_to_pixel(pc, camera.intrinsics(size))
+
+
+# ----------------------------------------------------------------------------------------------
+# hand-eye calibration (eye-to-hand: camera fixed, marker on the gripper)
+# ----------------------------------------------------------------------------------------------
+def _exp_so3(w: np.ndarray) -> np.ndarray:
+    th = float(np.linalg.norm(w))
+    if th < 1e-15:
+        return np.eye(3)
+    k = w / th
+    Kx = np.array([[0, -k[2], k[1]], [k[2], 0, -k[0]], [-k[1], k[0], 0]])
+    return np.eye(3) + math.sin(th) * Kx + (1 - math.cos(th)) * Kx @ Kx
+
+
+def perturb(T: np.ndarray, noise_m: float, noise_deg: float, rng: np.random.Generator) -> np.ndarray:
+    """T (4, 4) with Gaussian noise: noise_m per translation axis, noise_deg per rotation-vector axis."""
+    out = np.array(T, dtype=np.float64)
+    out[:3, :3] = _exp_so3(rng.normal(0.0, math.radians(noise_deg), 3)) @ out[:3, :3]
+    out[:3, 3] += rng.normal(0.0, noise_m, 3)
+    return out
+
+
+# the calibration marker's pose on the gripper (T_tool_marker): a plate 3 cm above the TCP, tilted
+T_TOOL_MARKER = np.array([[0.0, 1.0, 0.0, 0.01], [1.0, 0.0, 0.0, -0.02], [0.0, 0.0, -1.0, -0.03],
+                          [0.0, 0.0, 0.0, 1.0]])
+
+
+def simulate_handeye_pairs(n: int = 60, noise_m: float = 0.001, noise_deg: float = 0.1,
+                           seed: int = 0) -> tuple[np.ndarray, np.ndarray]:
+    """Simulated calibration data: n robot poses and n marker detections, both noisy.
+
+    The UR5 (IK in t2f_lite.robot) holds the marker at random positions 0.1-0.3 m above the table,
+    tilted up to 40 degrees and turned up to 90 degrees; the robot reports its tool pose
+    T_base_tool (n, 4, 4) and the fixed camera detects the marker T_camera_marker (n, 4, 4).
+    Each pose gets noise_m metres / noise_deg degrees of Gaussian noise per axis.
+    """
+    import torch
+
+    from t2f_lite import robot
+
+    if not isinstance(n, (int, np.integer)) or n < 3:
+        raise ValueError(f"hand-eye calibration needs at least 3 pose pairs, got n={n!r}")
+    rng = np.random.default_rng(seed)
+    m = 3 * n  # draw spare poses and keep the first n the arm reaches
+    T_world_tool = np.tile(np.eye(4), (m, 1, 1))
+    for i in range(m):
+        tilt = _exp_so3(np.append(rng.uniform(-1, 1, 2), 0.0) * math.radians(40) / math.sqrt(2))
+        yaw = _exp_so3(np.array([0.0, 0.0, rng.uniform(-1, 1) * math.radians(90)]))
+        T_world_tool[i, :3, :3] = tilt @ yaw @ np.diag([1.0, -1.0, -1.0])
+        T_world_tool[i, :3, 3] = [rng.uniform(-0.3, 0.3), rng.uniform(-0.3, 0.3), rng.uniform(0.1, 0.3)]
+    target = world_to_base() @ T_world_tool
+    res = robot.ik(torch.from_numpy(target), frame="tool", seed=seed)
+    keep = res.converged.nonzero().squeeze(1)[:n]
+    if len(keep) < n:
+        raise RuntimeError(f"hand-eye simulation found only {len(keep)} reachable poses of {n}")
+    T_base_tool = robot.fk(res.q[keep], frame="tool").numpy()  # what the controller reports
+    T_cam_marker = invert(camera_to_base()) @ T_base_tool @ T_TOOL_MARKER
+    robot_poses = np.stack([perturb(T, noise_m, noise_deg, rng) for T in T_base_tool])
+    marker_poses = np.stack([perturb(T, noise_m, noise_deg, rng) for T in T_cam_marker])
+    return robot_poses, marker_poses
+
+
+def calibrate_handeye(T_base_tool: np.ndarray, T_camera_marker: np.ndarray,
+                      method: str = "park") -> np.ndarray:
+    """Eye-to-hand calibration with OpenCV's calibrateHandEye: returns T_base_camera (4, 4).
+
+    T_base_tool (n, 4, 4): robot poses; T_camera_marker (n, 4, 4): marker detections. OpenCV solves
+    the eye-in-hand problem A X = X B; for a fixed camera one passes the inverted robot poses
+    (T_tool_base as "gripper2base"), and the returned "cam2gripper" is then T_base_camera.
+    """
+    import cv2
+
+    methods = {"tsai": cv2.CALIB_HAND_EYE_TSAI, "park": cv2.CALIB_HAND_EYE_PARK,
+               "horaud": cv2.CALIB_HAND_EYE_HORAUD, "andreff": cv2.CALIB_HAND_EYE_ANDREFF,
+               "daniilidis": cv2.CALIB_HAND_EYE_DANIILIDIS}
+    if method not in methods:
+        raise ValueError(f"method must be one of {sorted(methods)}, got {method!r}")
+    A = _check_T(T_base_tool, "T_base_tool")
+    B = _check_T(T_camera_marker, "T_camera_marker")
+    if A.ndim != 3 or A.shape != B.shape or len(A) < 3:
+        raise ValueError(f"need matching stacks (n, 4, 4) with n >= 3, got {A.shape} and {B.shape}")
+    inv = invert(A)
+    R, t = cv2.calibrateHandEye([x[:3, :3] for x in inv], [x[:3, 3] for x in inv],
+                                [x[:3, :3] for x in B], [x[:3, 3] for x in B], method=methods[method])
+    T = np.eye(4)
+    T[:3, :3], T[:3, 3] = R, np.asarray(t).reshape(3)
+    return T
+
+
+def pose_errors(T_est: np.ndarray, T_true: np.ndarray) -> tuple[float, float]:
+    """(position error in metres, rotation error in degrees) between two 4x4 poses."""
+    T_est, T_true = _check_T(T_est, "T_est"), _check_T(T_true, "T_true")
+    dp = float(np.linalg.norm(T_est[:3, 3] - T_true[:3, 3]))
+    Rd = T_est[:3, :3].T @ T_true[:3, :3]
+    ang = math.degrees(math.acos(float(np.clip((np.trace(Rd) - 1) / 2, -1.0, 1.0))))
+    return dp, ang

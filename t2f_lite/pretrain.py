@@ -1,0 +1,204 @@
+"""Pretraining SigLIP-lite on image-text pairs made by the simulator (the stand-in for SigLIP2's
+web-scale pretraining; paper section III-C "a contrastive vision-language encoder pretrained on
+large-scale image-caption pairs"), then the encoder is frozen for training (train.py).
+
+`python -m t2f_lite pretrain [--data DIR] [--n N] [--out PATH] [--minutes M] [--steps N] [--seed S]
+[--loss sigmoid|softmax] [--batch B]`
+
+The pairs (a stated choice; see encoder.py): every image is a TRAINING demonstration of dataset.py
+(seen tasks only; unseen-task steps are never stored there). Its captions are written here from seen
+phrasings only:
+- a global caption "the <garment>" (a seen garment noun), paired with the whole image; in a batch,
+  images of the same garment kind count as positives of each other (the SigLIP / CLIP loss);
+- two dense part captions "the <part> of the <garment>" (a seen phrasing of the demonstration's pick
+  part and of its place part), paired with the patches around the part's pixel (the pick pixel and the
+  place pixel): the patch-phrase term of encoder.dense_phrase_loss, which teaches "top left corner".
+No unseen synonym, no unseen template, no unseen-task pick/place pairing: the captions name parts one
+at a time and never form an instruction; `caption_words_are_seen` checks every caption made.
+
+Checkpoints: `--out` (default runs/siglip_lite.pt) is written atomically every `--save-every` steps and
+at the end: {"format", "config", "state_dict", "optimizer", "step", "loss_kind", "seed", "elapsed_s",
+"history"}; running the same command again resumes from it. Deterministic for a given seed and step
+count on CPU (batches are drawn from numpy generators seeded by (seed, step)).
+"""
+from __future__ import annotations
+
+import argparse
+import os
+import time
+from pathlib import Path
+
+import numpy as np
+import torch
+
+from . import language as L
+from .encoder import EncoderConfig, SigLIPLite, batch_rgbd, dense_phrase_loss, patch_targets, \
+    sigmoid_loss, softmax_loss, tokenize_batch
+from .io import load_torch, save_torch
+
+FORMAT = "t2f_lite.siglip_lite/1"
+GARMENTS = ("towel", "tshirt", "trousers")
+SEEN_WORDS = set(L.seen_lexicon())
+
+
+def caption_words_are_seen(text: str) -> bool:
+    """True if every word of a caption is in the seen lexicon (the pretraining rule)."""
+    return all(w in SEEN_WORDS for w in L.words(text))
+
+
+def _choose(options, rng: np.random.Generator) -> str:
+    return options[int(rng.integers(len(options)))]
+
+
+def make_captions(garments: list[str], pick_parts: list[str], place_parts: list[str],
+                  rng: np.random.Generator) -> tuple[list[str], list[str], list[str]]:
+    """Seen-wording captions for a batch: (global, pick-part, place-part) lists of strings."""
+    glob, pick, place = [], [], []
+    for g, p, q in zip(garments, pick_parts, place_parts):
+        noun = _choose(L.GARMENT_WORDS[g]["seen"], rng)
+        glob.append(f"the {noun}")
+        pick.append(f"the {_choose(L.PARTS[p]['seen'], rng)} of the {noun}")
+        place.append(f"the {_choose(L.PARTS[q]['seen'], rng)} of the {noun}")
+    for c in glob + pick + place:
+        if not caption_words_are_seen(c):          # a guard, never expected to fire
+            raise AssertionError(f"pretraining caption with an unseen word: {c!r}")
+    return glob, pick, place
+
+
+def pretrain_loss(enc: SigLIPLite, x: torch.Tensor, glob: list[str], pick: list[str], place: list[str],
+                  pick_uv: torch.Tensor, place_uv: torch.Tensor, garment_ids: torch.Tensor,
+                  kind: str = "sigmoid") -> tuple[torch.Tensor, dict]:
+    """Global image-caption loss + dense patch-phrase loss for a batch x (B, 4, H, W)."""
+    cfg = enc.cfg
+    f_o = enc.encode_image(x)                                                  # (B, P, D)
+    ids_g = tokenize_batch(glob, enc_vocab(), cfg.max_len)
+    ids_p = tokenize_batch(pick + place, enc_vocab(), cfg.max_len)
+    img = enc.image_embedding(f_o)
+    txt = enc.text_embedding(enc.encode_text(ids_g), ids_g)
+    same = garment_ids[:, None] == garment_ids[None, :]
+    if kind == "sigmoid":
+        g_loss = sigmoid_loss(img, txt, enc.logit_scale, enc.logit_bias, 2.0 * same.float() - 1.0)
+    elif kind == "softmax":
+        g_loss = softmax_loss(img, txt, enc.logit_scale, same)
+    else:
+        raise ValueError(f"loss must be 'sigmoid' or 'softmax', got {kind!r}")
+    b = len(x)
+    ph = enc.text_embedding(enc.encode_text(ids_p), ids_p)                      # (2B, E)
+    ph = torch.stack([ph[:b], ph[b:]], 1)                                      # (B, 2, E)
+    target = patch_targets(torch.stack([pick_uv, place_uv], 1), enc.grid, cfg.patch)   # (B, 2, P)
+    d_loss = dense_phrase_loss(enc.patch_embedding(f_o), ph, target, enc.dense_scale, enc.dense_bias,
+                               kind)
+    return g_loss + d_loss, {"global": float(g_loss.detach()), "dense": float(d_loss.detach())}
+
+
+_VOCAB: list[str] | None = None
+
+
+def enc_vocab() -> list[str]:
+    global _VOCAB
+    if _VOCAB is None:
+        _VOCAB = L.build_vocab()
+    return _VOCAB
+
+
+def run(demos: dict, out: str | os.PathLike, steps: int | None = None, minutes: float | None = None,
+        seed: int = 0, loss: str = "sigmoid", batch: int = 32, lr: float = 1e-3,
+        config: EncoderConfig | None = None, save_every: int = 50, progress: bool = True,
+        threads: int = 2) -> dict:
+    """Pretrain (or resume) SigLIP-lite on in-memory demonstrations (train.load_demos); returns the
+    final checkpoint dict (also written to `out`)."""
+    from .train import progress_bar
+
+    if steps is None and minutes is None:
+        raise ValueError("give --steps or --minutes (or both: whichever ends first)")
+    torch.set_num_threads(threads)
+    out = Path(out)
+    torch.manual_seed(seed)
+    enc = SigLIPLite(config or EncoderConfig())
+    opt = torch.optim.AdamW(enc.parameters(), lr=lr, weight_decay=1e-4)
+    step, elapsed, history = 0, 0.0, []
+    if out.is_file():
+        ck = load_torch(out)
+        if ck.get("format") != FORMAT:
+            raise ValueError(f"{out} exists and is not a SigLIP-lite checkpoint; choose another --out")
+        if ck["loss_kind"] != loss or ck["seed"] != seed:
+            raise ValueError(f"{out} was pretrained with loss={ck['loss_kind']} seed={ck['seed']}; "
+                             f"resuming with loss={loss} seed={seed} would mix runs")
+        enc = SigLIPLite(EncoderConfig(**ck["config"]))
+        enc.load_state_dict(ck["state_dict"])
+        opt = torch.optim.AdamW(enc.parameters(), lr=lr, weight_decay=1e-4)
+        opt.load_state_dict(ck["optimizer"])
+        step, elapsed, history = ck["step"], ck["elapsed_s"], ck["history"]
+    n = len(demos["rgb"])
+    total = steps if steps is not None else None
+    bar = progress_bar(total, "pretrain", progress, initial=step)
+    t0 = time.perf_counter() - elapsed
+
+    def checkpoint() -> dict:
+        ck = {"format": FORMAT, "config": enc.cfg.to_dict(), "state_dict": enc.state_dict(),
+              "optimizer": opt.state_dict(), "step": step, "loss_kind": loss, "seed": seed,
+              "elapsed_s": time.perf_counter() - t0, "history": history}
+        save_torch(out, ck)
+        return ck
+
+    enc.train()
+    gid = {g: i for i, g in enumerate(GARMENTS)}
+    while (steps is None or step < steps) and (minutes is None or time.perf_counter() - t0 < 60 * minutes):
+        rng = np.random.default_rng([seed, step, 1])
+        idx = np.sort(rng.choice(n, size=min(batch, n), replace=False))
+        x = batch_rgbd(demos["rgb"][idx], demos["depth"][idx])
+        glob, pick, place = make_captions([demos["garment"][i] for i in idx],
+                                          [demos["pick_part"][i] for i in idx],
+                                          [demos["place_part"][i] for i in idx], rng)
+        l, parts = pretrain_loss(enc, x, glob, pick, place, torch.from_numpy(demos["pick"][idx]),
+                                 torch.from_numpy(demos["place"][idx]),
+                                 torch.tensor([gid[demos["garment"][i]] for i in idx]), loss)
+        opt.zero_grad(set_to_none=True)
+        l.backward()
+        opt.step()
+        step += 1
+        history.append([step, float(l), parts["global"], parts["dense"]])
+        bar.update(1)
+        bar.set_postfix(loss=f"{float(l):.3f}", dense=f"{parts['dense']:.3f}")
+        if step % save_every == 0:
+            checkpoint()
+    bar.close()
+    return checkpoint()
+
+
+def load_backbone(path: str | os.PathLike) -> tuple[dict, dict]:
+    """(encoder config dict, state dict) of a pretrained SigLIP-lite checkpoint."""
+    ck = load_torch(path)
+    if not isinstance(ck, dict) or ck.get("format") != FORMAT:
+        raise ValueError(f"{path} is not a SigLIP-lite checkpoint (expected format {FORMAT!r})")
+    return ck["config"], ck["state_dict"]
+
+
+def cli(argv: list[str]) -> int:
+    """`python -m t2f_lite pretrain`: pretrain SigLIP-lite (see the module docstring)."""
+    from .train import ensure_demos, load_demos
+
+    ap = argparse.ArgumentParser(prog="python -m t2f_lite pretrain", description=__doc__.split("\n")[0])
+    ap.add_argument("--data", default=None, help="training demonstrations folder (made if absent)")
+    ap.add_argument("--n", type=int, default=4000, help="demonstrations to generate if --data is absent")
+    ap.add_argument("--out", default="runs/siglip_lite.pt")
+    ap.add_argument("--minutes", type=float, default=None)
+    ap.add_argument("--steps", type=int, default=None)
+    ap.add_argument("--seed", type=int, default=0)
+    ap.add_argument("--loss", default="sigmoid", choices=("sigmoid", "softmax"))
+    ap.add_argument("--batch", type=int, default=32)
+    ap.add_argument("--lr", type=float, default=1e-3)
+    ap.add_argument("--save-every", type=int, default=50)
+    ap.add_argument("--max-demos", type=int, default=None, help="use only the first N demonstrations")
+    a = ap.parse_args(argv)
+    if a.steps is None and a.minutes is None:
+        a.minutes = 5.0
+    t0 = time.perf_counter()
+    root = ensure_demos(a.data, a.n, a.seed)
+    demos = load_demos(root, a.max_demos)
+    print(f"loaded {len(demos['rgb'])} demonstrations from {root} in {time.perf_counter() - t0:.1f} s")
+    ck = run(demos, a.out, a.steps, a.minutes, a.seed, a.loss, a.batch, a.lr, save_every=a.save_every)
+    last = ck["history"][-1] if ck["history"] else [0, float("nan"), float("nan"), float("nan")]
+    print(f"pretrained SigLIP-lite ({a.loss}) for {ck['step']} steps in {ck['elapsed_s']:.0f} s: "
+          f"loss {last[1]:.4f} (global {last[2]:.4f}, dense {last[3]:.4f}) -> {a.out}")
+    return 0

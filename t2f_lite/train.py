@@ -1,0 +1,275 @@
+"""Training the perception module (paper section III-E): frozen SigLIP-lite + adapters (DoRA by
+default) + fusion + CUN decoders, Adam, the BCE heatmap loss of eq. 14.
+
+`python -m t2f_lite train [--data DIR] [--n N] [--minutes M] [--epochs E] [--steps S] [--seed S]
+[--peft dora|lora|ia3|none|full] [--fusion cross|transformer] [--backbone PATH|random] [--out PATH]`
+
+- Data: the training demonstrations of dataset.py (seen tasks, seen wording), generated into
+  runs/demos_train_<n>_<seed> when --data is not given, then held in memory (load_demos).
+  Each step re-draws every instruction in SEEN wording from the demonstration's (pick part, place
+  part, garment) (language.instruction(..., "seen")): more seen phrasings per image, same tasks.
+  Word dropout: each word other than "and" becomes [UNK] with probability 0.1, so the model learns
+  to ground an instruction from the words it knows (unseen words are [UNK] at test time).
+- Optimiser: Adam, lr 1e-3 (the paper: 1e-4 for 100 epochs on a GPU; a CPU budget of minutes needs
+  a larger step), batch 16 as in the paper, cosine decay over the run (by step with --steps /
+  --epochs, by wall-clock time with --minutes only).
+- Checkpoint: --out (default runs/perception.pt) is a model checkpoint (model.save_model) plus a
+  "train_state" entry (optimizer, step, history), written atomically every --save-every steps and at
+  the end; the same command resumes it. With --steps or --epochs the run is deterministic on CPU for a
+  seed (batches come from numpy generators seeded by (seed, step)); a --minutes budget stops at a
+  time, so its step count depends on the machine.
+"""
+from __future__ import annotations
+
+import argparse
+import math
+import os
+import time
+from pathlib import Path
+
+import numpy as np
+import torch
+
+from . import language as L
+from .dataset import generate, load_index, load_shard
+from .decoder import argmax_pixel, heatmap_loss
+from .encoder import batch_rgbd, tokenize_batch
+from .io import load_torch
+from .model import DEFAULT_CONFIG, FORMAT, build_model, save_model, trainable_fraction
+from .peft import trainable_parameters
+
+UNK_PROB = 0.1
+
+
+# ------------------------------------------------------------------------------------------------
+# data in memory
+# ------------------------------------------------------------------------------------------------
+
+def progress_bar(total: int | None, desc: str, enabled: bool = True, initial: int = 0):
+    """A tqdm bar (steps)."""
+    from tqdm.auto import tqdm
+
+    return tqdm(total=total, desc=desc, disable=not enabled, initial=initial, unit="step",
+                mininterval=2.0)
+
+
+def ensure_demos(data: str | None, n: int, seed: int, condition: str = "train") -> Path:
+    """The demonstrations folder: `data` if given (it must exist), else generated once into
+    runs/demos_<condition>_<n>_<seed>."""
+    if data is not None:
+        load_index(data)              # a clear error if it is missing or damaged
+        return Path(data)
+    root = Path("runs") / f"demos_{condition}_{n}_{seed}"
+    if not (root / "index.json").is_file():
+        generate(root, n, seed, condition)
+    return root
+
+
+def load_demos(root: str | os.PathLike, max_n: int | None = None) -> dict:
+    """All demonstrations of a folder in memory: {"rgb" (N, H, W, 3) uint8, "depth" (N, H, W) float32,
+    "pick", "place" (N, 2) float32, "garment", "pick_part", "place_part", "instruction", "task":
+    lists}."""
+    index = load_index(root)
+    rgb, depth, pick, place = [], [], [], []
+    count = 0
+    for s in index["shards"]:
+        if max_n is not None and count >= max_n:
+            break
+        arr = load_shard(root, s["file"])
+        rgb.append(arr["rgb"]), depth.append(arr["depth"]), pick.append(arr["pick"])
+        place.append(arr["place"])
+        count += len(arr["rgb"])
+    demos = index["demos"][:count]
+    out = {"rgb": np.concatenate(rgb), "depth": np.concatenate(depth).astype(np.float32),
+           "pick": np.concatenate(pick).astype(np.float32),
+           "place": np.concatenate(place).astype(np.float32)}
+    k = len(out["rgb"]) if max_n is None else min(max_n, len(out["rgb"]))
+    out = {key: v[:k] for key, v in out.items()}
+    for key in ("garment", "pick_part", "place_part", "instruction", "task", "condition"):
+        out[key] = [d[key] for d in demos[:k]]
+    return out
+
+
+def gaussian_batch(uv: torch.Tensor, size: int, sigma: float | None = None) -> torch.Tensor:
+    """Gaussian heatmaps (B, H, W), peak 1, sigma 5 px at 224 (dataset.gaussian_heatmap) at uv (B, 2)."""
+    s = 5.0 * size / 224.0 if sigma is None else sigma
+    x = torch.arange(size, dtype=torch.float32)
+    gx = torch.exp(-0.5 * ((x[None] - uv[:, 0:1]) / s) ** 2)
+    gy = torch.exp(-0.5 * ((x[None] - uv[:, 1:2]) / s) ** 2)
+    return gy[:, :, None] * gx[:, None, :]
+
+
+def batch_instructions(demos: dict, idx: np.ndarray, rng: np.random.Generator,
+                       resample: bool = True) -> list[str]:
+    """Seen-wording instructions for the demonstrations idx (re-drawn from their parts)."""
+    if not resample:
+        return [demos["instruction"][i] for i in idx]
+    return [L.instruction(demos["pick_part"][i], demos["place_part"][i], demos["garment"][i], "seen", rng)
+            for i in idx]
+
+
+def word_dropout(ids: torch.Tensor, and_id: int, p: float, rng: np.random.Generator) -> torch.Tensor:
+    """Each token other than [PAD] and "and" becomes [UNK] (id 1) with probability p."""
+    if p <= 0:
+        return ids
+    drop = torch.from_numpy(rng.random(tuple(ids.shape)) < p) & (ids != 0) & (ids != and_id)
+    return ids.masked_fill(drop, 1)
+
+
+def make_batch(model, demos: dict, idx: np.ndarray, rng: np.random.Generator, unk_prob: float = UNK_PROB,
+               resample: bool = True):
+    """(x (B, 4, H, W), ids (B, T), gt_pick (B, H, W), gt_place (B, H, W)) of demonstrations idx."""
+    x = batch_rgbd(demos["rgb"][idx], demos["depth"][idx])
+    texts = batch_instructions(demos, idx, rng, resample)
+    ids = word_dropout(tokenize_batch(texts, model.vocab, model.encoder.cfg.max_len), model.and_id,
+                       unk_prob, rng)
+    size = x.shape[-1]
+    return (x, ids, gaussian_batch(torch.from_numpy(demos["pick"][idx]), size),
+            gaussian_batch(torch.from_numpy(demos["place"][idx]), size))
+
+
+@torch.no_grad()
+def pixel_errors(model, demos: dict, batch: int = 32) -> dict:
+    """Pick / place pixel errors of the argmax on stored demonstrations (their own instructions):
+    mean pixels, and the fraction within 5 px (2 cm) for both."""
+    model.eval()
+    ep, eq = [], []
+    for s in range(0, len(demos["rgb"]), batch):
+        idx = np.arange(s, min(s + batch, len(demos["rgb"])))
+        x = batch_rgbd(demos["rgb"][idx], demos["depth"][idx])
+        ids = tokenize_batch([demos["instruction"][i] for i in idx], model.vocab, model.encoder.cfg.max_len)
+        lp, lq = model(x, ids)
+        ep.append((argmax_pixel(lp) - torch.from_numpy(demos["pick"][idx])).norm(dim=1))
+        eq.append((argmax_pixel(lq) - torch.from_numpy(demos["place"][idx])).norm(dim=1))
+    ep, eq = torch.cat(ep), torch.cat(eq)
+    return {"pick_px": float(ep.mean()), "place_px": float(eq.mean()),
+            "both_within_5px": float(((ep <= 5) & (eq <= 5)).float().mean())}
+
+
+# ------------------------------------------------------------------------------------------------
+# the training loop
+# ------------------------------------------------------------------------------------------------
+
+def run(demos: dict, out: str | os.PathLike, config: dict | None = None, backbone: dict | None = None,
+        steps: int | None = None, minutes: float | None = None, seed: int = 0, batch: int = 16,
+        lr: float = 1e-3, save_every: int = 200, progress: bool = True, threads: int = 2,
+        meta: dict | None = None):
+    """Train (or resume) a perception model on in-memory demonstrations; returns the model.
+
+    config: DEFAULT_CONFIG overrides (peft, fusion, encoder sizes); backbone: a SigLIP-lite state dict
+    (None: a random frozen encoder). Stops after `steps` or `minutes`, whichever comes first."""
+    if steps is None and minutes is None:
+        raise ValueError("give steps or minutes (or both: whichever ends first)")
+    torch.set_num_threads(threads)
+    out = Path(out)
+    model = build_model(config, backbone, seed)
+    params = [p for p in model.parameters() if p.requires_grad]
+    if not params:
+        raise ValueError("nothing to train: the model has no trainable parameters")
+    opt = torch.optim.Adam(params, lr=lr)
+    step, elapsed, history = 0, 0.0, []
+    if out.is_file():
+        ck = load_torch(out)
+        st = ck.get("train_state") if isinstance(ck, dict) else None
+        if ck.get("format") != FORMAT or st is None:
+            raise ValueError(f"{out} exists and is not a resumable training checkpoint; choose another --out")
+        if ck["config"] != model.config or st["seed"] != seed:
+            raise ValueError(f"{out} was trained with another config or seed; choose another --out")
+        model.load_state_dict(ck["state_dict"])
+        opt.load_state_dict(st["optimizer"])
+        step, elapsed, history = st["step"], st["elapsed_s"], st["history"]
+    n = len(demos["rgb"])
+    bar = progress_bar(steps, "train", progress, initial=step)
+    t0 = time.perf_counter() - elapsed
+    t_pct = trainable_fraction(model)
+
+    def save() -> None:
+        m = {**(meta or {}), "steps": step, "elapsed_s": round(time.perf_counter() - t0, 1),
+             "n_demos": n, "seed": seed, "batch": batch, "lr": lr, "trainable_pct": t_pct}
+        model.meta = m
+        save_model(model, out, m)
+        ck = load_torch(out)
+        ck["train_state"] = {"optimizer": opt.state_dict(), "step": step, "seed": seed,
+                             "elapsed_s": time.perf_counter() - t0, "history": history}
+        from .io import save_torch
+        save_torch(out, ck)
+
+    def fraction() -> float:
+        if steps is not None:
+            return step / steps
+        return (time.perf_counter() - t0) / (60 * minutes)
+
+    model.train()
+    while (steps is None or step < steps) and (minutes is None or time.perf_counter() - t0 < 60 * minutes):
+        f = min(max(fraction(), 0.0), 1.0)
+        for g in opt.param_groups:
+            g["lr"] = lr * min(1.0, (step + 1) / 50) * 0.5 * (1 + math.cos(math.pi * f))
+        rng = np.random.default_rng([seed, step, 2])
+        idx = np.sort(rng.choice(n, size=min(batch, n), replace=False))
+        x, ids, gp, gq = make_batch(model, demos, idx, rng)
+        lp, lq = model(x, ids)
+        loss = heatmap_loss(lp, lq, gp, gq)
+        opt.zero_grad(set_to_none=True)
+        loss.backward()
+        opt.step()
+        step += 1
+        history.append([step, float(loss)])
+        bar.update(1)
+        bar.set_postfix(loss=f"{float(loss):.5f}")
+        if step % save_every == 0:
+            save()
+    bar.close()
+    save()
+    return model.eval()
+
+
+def cli(argv: list[str]) -> int:
+    """`python -m t2f_lite train`: see the module docstring."""
+    from .pretrain import load_backbone
+
+    ap = argparse.ArgumentParser(prog="python -m t2f_lite train", description=__doc__.split("\n")[0])
+    ap.add_argument("--data", default=None, help="training demonstrations folder (made if absent)")
+    ap.add_argument("--n", type=int, default=4000, help="demonstrations to generate if --data is absent")
+    ap.add_argument("--max-demos", type=int, default=None, help="use only the first N demonstrations")
+    ap.add_argument("--minutes", type=float, default=None)
+    ap.add_argument("--epochs", type=float, default=None)
+    ap.add_argument("--steps", type=int, default=None)
+    ap.add_argument("--seed", type=int, default=0)
+    ap.add_argument("--batch", type=int, default=16)
+    ap.add_argument("--lr", type=float, default=1e-3)
+    ap.add_argument("--peft", default="dora", choices=("dora", "lora", "ia3", "none", "full"))
+    ap.add_argument("--fusion", default="cross", choices=("cross", "transformer"))
+    ap.add_argument("--backbone", default="runs/siglip_lite.pt", help="pretrained SigLIP-lite or 'random'")
+    ap.add_argument("--out", default="runs/perception.pt")
+    ap.add_argument("--save-every", type=int, default=200)
+    ap.add_argument("--eval-data", default=None, help="demonstrations to report pixel errors on")
+    a = ap.parse_args(argv)
+    t_start = time.perf_counter()
+    root = ensure_demos(a.data, a.n, a.seed)
+    demos = load_demos(root, a.max_demos)
+    print(f"loaded {len(demos['rgb'])} demonstrations from {root} in {time.perf_counter() - t_start:.1f} s")
+    steps = a.steps
+    if a.epochs is not None:
+        steps = int(math.ceil(a.epochs * len(demos["rgb"]) / a.batch))
+    if steps is None and a.minutes is None:
+        a.minutes = 10.0
+    config = {"peft": a.peft, "fusion": a.fusion}
+    if a.backbone == "random":
+        backbone = None
+    else:
+        if not Path(a.backbone).is_file():
+            print(f"error: no backbone at {a.backbone}: run `python -m t2f_lite pretrain --out "
+                  f"{a.backbone}` first, or pass --backbone random")
+            return 2
+        enc_cfg, backbone = load_backbone(a.backbone)
+        config["encoder"] = enc_cfg
+    meta = {"command": "python -m t2f_lite train " + " ".join(argv), "data": str(root),
+            "backbone": a.backbone}
+    model = run(demos, a.out, config, backbone, steps, a.minutes, a.seed, a.batch, a.lr,
+                a.save_every, meta=meta)
+    t, n = trainable_parameters(model)
+    print(f"trained {model.meta['steps']} steps in {model.meta['elapsed_s']:.0f} s; trainable "
+          f"{t} / {n} parameters ({100 * t / n:.2f} %) -> {a.out}")
+    if a.eval_data:
+        print("pixel errors:", pixel_errors(model, load_demos(a.eval_data)))
+    return 0

@@ -1,0 +1,241 @@
+"""The exercise harness (t2f_lite.grading) and exercise 1: stub 0, good full marks, wrong in between,
+and student code that misbehaves costs points without crashing or hanging the grader."""
+from __future__ import annotations
+
+import json
+import subprocess
+import sys
+import textwrap
+import time
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from t2f_lite import grading
+from t2f_lite.grading import assert_close
+
+ROOT = Path(__file__).resolve().parents[1]
+EX01 = ROOT / "exercises" / "ex01_fold_metrics"
+SOLUTIONS = Path(__file__).resolve().parent / "solutions"
+GOOD = SOLUTIONS / "ex01_fold_metrics_good.py"
+WRONG = SOLUTIONS / "ex01_fold_metrics_wrong.py"
+
+
+def _student(tmp_path: Path, body: str, name: str = "student.py") -> Path:
+    """A student file: the good solution with some functions overridden by `body`."""
+    p = tmp_path / name
+    p.write_text(GOOD.read_text() + "\n\n" + textwrap.dedent(body))
+    return p
+
+
+def _by_name(result: dict) -> dict:
+    return {c["name"]: c for c in result["checks"]}
+
+
+def test_stub_scores_zero():
+    r = grading.grade(EX01)
+    assert r["exercise"] == "ex01_fold_metrics"
+    assert r["max_score"] == 10.0
+    assert r["score"] == 0.0
+    assert all(not c["passed"] and c["earned"] == 0.0 for c in r["checks"])
+    assert "NotImplementedError" in r["checks"][0]["message"]
+
+
+def test_good_solution_scores_full_marks():
+    r = grading.grade(EX01, GOOD)
+    assert r["score"] == r["max_score"] == 10.0, grading.report(r)
+    assert all(c["passed"] and c["message"] == "" for c in r["checks"])
+
+
+def test_wrong_solution_loses_points_but_not_all():
+    r = grading.grade(EX01, WRONG)
+    assert 0.0 < r["score"] < r["max_score"], grading.report(r)
+    checks = _by_name(r)
+    assert not checks["mpd matches the reference"]["passed"]  # squared distances
+    assert not checks["mask_iou matches the reference"]["passed"]  # overlap counted twice
+    assert checks["reflect matches the reference"]["passed"]
+    assert checks["fold_target matches the reference"]["passed"]
+    assert "should be" in checks["mpd matches the reference"]["message"]
+
+
+def test_infinite_loop_times_out_and_costs_only_its_checks(tmp_path):
+    p = _student(tmp_path, """
+        def mpd(a, b):
+            while True:
+                pass
+    """)
+    t0 = time.monotonic()
+    r = grading.grade(EX01, p, timeout_s=1.0)
+    elapsed = time.monotonic() - t0
+    checks = _by_name(r)
+    assert not checks["mpd matches the reference"]["passed"]
+    assert "timed out" in checks["mpd matches the reference"]["message"]
+    assert checks["mask_iou matches the reference"]["passed"]
+    assert r["score"] == 10.0 - 2.0 - 1.0 - 1.0  # the three checks that call mpd
+    assert elapsed < 30.0  # three 1 s timeouts, not a hang
+
+
+def test_raise_nan_wrong_type_shape_and_exit_are_failures(tmp_path):
+    p = _student(tmp_path, """
+        import os, sys
+        import numpy as np
+
+        def mpd(a, b):
+            return float("nan")
+
+        def mask_iou(m1, m2):
+            print("x" * 10_000_000)  # a flood of output must not reach the grader
+            return "high"
+
+        def reflect(points, line_point, line_dir):
+            return np.zeros((3, 3))
+
+        def fold_target(points, pick_xy, place_xy):
+            sys.exit(3)
+    """)
+    r = grading.grade(EX01, p, timeout_s=5.0)
+    checks = _by_name(r)
+    assert "NaN" in checks["mpd matches the reference"]["message"]
+    assert "should be a number" in checks["mask_iou matches the reference"]["message"]
+    assert "shape" in checks["reflect matches the reference"]["message"]
+    assert "SystemExit" in checks["fold_target matches the reference"]["message"]
+    assert not any(c["passed"] for n, c in checks.items() if n != "bad input raises ValueError")
+    assert all(len(c["message"]) <= grading.MAX_MESSAGE_CHARS for c in r["checks"])
+
+    p2 = _student(tmp_path, """
+        import os
+
+        def mask_iou(m1, m2):
+            os._exit(7)  # the process dies without a word
+
+        def reflect(points, line_point, line_dir):
+            return 1 / 0
+    """, name="student2.py")
+    checks = _by_name(grading.grade(EX01, p2, timeout_s=5.0))
+    assert "without a result" in checks["mask_iou matches the reference"]["message"]
+    assert "ZeroDivisionError" in checks["reflect matches the reference"]["message"]
+    assert checks["mpd matches the reference"]["passed"]
+
+
+@pytest.mark.parametrize("source, expected", [
+    ("def mpd(a, b)\n    return 0\n", "SyntaxError"),
+    ("import no_such_module_for_t2f\n", "ModuleNotFoundError"),
+    ("raise RuntimeError('boom at import')\n", "boom at import"),
+    ("while True:\n    pass\n", "timed out"),
+], ids=["syntax", "missing-import", "raises", "loops"])
+def test_import_failure_scores_zero_with_the_error(tmp_path, source, expected):
+    p = tmp_path / "student.py"
+    p.write_text(source)
+    r = grading.grade(EX01, p, timeout_s=1.0)
+    assert r["score"] == 0.0 and r["max_score"] == 10.0
+    for c in r["checks"]:
+        assert not c["passed"]
+        assert c["message"].startswith("student file failed to import")
+        assert expected in c["message"]
+
+
+def test_missing_student_file_scores_zero(tmp_path):
+    r = grading.grade(EX01, tmp_path / "nope.py")
+    assert r["score"] == 0.0
+    assert "not found" in r["checks"][0]["message"]
+
+
+def test_invalid_exercise_is_a_clear_error(tmp_path, capsys):
+    with pytest.raises(FileNotFoundError, match="no checks.py"):
+        grading.grade(tmp_path)
+    (tmp_path / "checks.py").write_text("CHECKS = []\n")
+    with pytest.raises(ValueError, match="non-empty list"):
+        grading.grade(tmp_path)
+    assert grading.main([str(tmp_path / "missing")]) == 2
+    assert "exercise folder not found" in capsys.readouterr().err
+    with pytest.raises(ValueError, match="timeout_s"):
+        grading.grade(EX01, GOOD, timeout_s=0)
+
+
+def test_report_table():
+    r = grading.grade(EX01, WRONG)
+    text = grading.report(r)
+    lines = text.splitlines()
+    assert lines[0] == f"ex01_fold_metrics: {r['score']:g} / 10 points"
+    assert any(line.rstrip().endswith("FAIL") and "mpd matches" in line for line in lines)
+    assert lines[-1].split()[-2:] == ["10", f"{r['score']:g}"]
+
+
+def test_main_prints_table_and_exits_zero(capsys):
+    assert grading.main(["grade", str(EX01)]) == 0  # a zero score still exits 0
+    assert "0 / 10 points" in capsys.readouterr().out
+    grading.grade_in_notebook(EX01, GOOD)
+    assert "10 / 10 points" in capsys.readouterr().out
+
+
+def _json_cli(module: str) -> dict:
+    proc = subprocess.run([sys.executable, "-m", module, "grade", str(EX01), "--student", str(GOOD),
+                           "--json", "--timeout", "5"], capture_output=True, text=True, timeout=120, cwd=ROOT)
+    assert proc.returncode == 0, proc.stderr
+    return json.loads(proc.stdout)
+
+
+def test_json_cli_output_parses():
+    r = _json_cli("t2f_lite.grading")
+    assert r["exercise"] == "ex01_fold_metrics" and r["score"] == r["max_score"] == 10.0
+    assert {"name", "points", "earned", "passed", "message"} <= set(r["checks"][0])
+
+
+@pytest.mark.skipif(not (ROOT / "t2f_lite" / "__main__.py").is_file(), reason="t2f_lite/__main__.py not written yet")
+def test_package_cli_grade_json():
+    r = _json_cli("t2f_lite")
+    assert r["score"] == 10.0
+
+
+def test_assert_close_messages():
+    assert_close(1.0 + 1e-12, 1.0)
+    assert_close(np.ones((2, 3)), np.ones((2, 3)))
+    cases = [
+        (None, 1.0, "None"),
+        ("abc", 1.0, "should be a number"),
+        (np.zeros(3), 1.0, "single number"),
+        (np.zeros((3, 2)), np.zeros((2, 3)), "shape (3, 2) but should have shape (2, 3)"),
+        (np.array([1.0, np.nan]), np.ones(2), "NaN"),
+        (2.0, 1.0, "is 2 but should be 1"),
+        (np.array([1.0, 5.0]), np.ones(2), "index (1,)"),
+    ]
+    for actual, expected, text in cases:
+        with pytest.raises(AssertionError, match=text.replace("(", r"\(").replace(")", r"\)")):
+            assert_close(actual, expected, what="x")
+
+
+def test_load_module_gives_unique_modules(tmp_path):
+    p = tmp_path / "m.py"
+    p.write_text("counter = []\n")
+    a, b = grading.load_module(p), grading.load_module(p)
+    assert a is not b and a.__name__ != b.__name__
+    with pytest.raises(FileNotFoundError):
+        grading.load_module(tmp_path / "missing.py")
+
+
+def test_stub_holds_no_solution():
+    src = (EX01 / "student.py").read_text()
+    assert src.count("raise NotImplementedError") == 4
+    assert "t2f_lite" not in src.split('"""', 2)[-1]  # the stub does not import the reference
+
+
+def test_checks_using_torch_after_the_parent_used_torch_threads(tmp_path):
+    """A forked check must not wait on the parent's torch thread pool (later exercises use torch)."""
+    torch = pytest.importorskip("torch")
+    x = torch.randn(512, 512)
+    for _ in range(3):
+        x @ x  # the parent's intra-op threads are now running
+    (tmp_path / "checks.py").write_text(textwrap.dedent("""
+        import torch
+        from t2f_lite.grading import Check, assert_close
+
+        def matmul(s):
+            x = torch.randn(256, 256, generator=torch.Generator().manual_seed(0))
+            assert_close(s.square(x).numpy(), (x @ x).numpy(), atol=1e-4, rtol=1e-4, what="square(x)")
+
+        CHECKS = [Check("matmul", 1.0, matmul)]
+    """))
+    (tmp_path / "student.py").write_text("def square(x):\n    return x @ x\n")
+    r = grading.grade(tmp_path, timeout_s=20.0)
+    assert r["score"] == 1.0, grading.report(r)

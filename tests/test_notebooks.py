@@ -1,0 +1,119 @@
+"""Every notebooks/*.ipynb runs top to bottom in fast mode (T2F_FAST=1), in a kernel of this interpreter.
+
+One test per notebook; a failure shows the failing cell and its traceback. No notebook may import
+matplotlib (checked in the source and, after the run, in the kernel's sys.modules).
+"""
+from __future__ import annotations
+
+import json
+import os
+import re
+import sys
+import time
+from pathlib import Path
+
+import nbformat
+import pytest
+from nbclient import NotebookClient
+from nbclient.exceptions import CellExecutionError, CellTimeoutError, DeadKernelError
+
+NOTEBOOKS_DIR = Path(__file__).resolve().parents[1] / "notebooks"
+NOTEBOOKS = sorted(NOTEBOOKS_DIR.glob("*.ipynb"))
+NOTEBOOK_TIMEOUT_S = 300.0
+KERNEL = "t2f-python3"
+EX01 = Path(__file__).resolve().parents[1] / "exercises" / "ex01_fold_metrics"
+GOOD = Path(__file__).resolve().parent / "solutions" / "ex01_fold_metrics_good.py"
+MPL_IMPORT = re.compile(r"^\s*(import\s+matplotlib|from\s+matplotlib|import\s+pylab|%matplotlib|%pylab)", re.M)
+NO_MPL_CELL = ("import sys as _sys\n"
+               "assert 'matplotlib' not in _sys.modules, 'this notebook imported matplotlib (use t2f_lite.viz)'")
+
+
+@pytest.fixture(scope="module")
+def kernel_env(tmp_path_factory):
+    """A kernelspec that runs *this* interpreter (sys.executable) with T2F_FAST=1, found via JUPYTER_PATH."""
+    root = tmp_path_factory.mktemp("jupyter")
+    spec_dir = root / "kernels" / KERNEL
+    spec_dir.mkdir(parents=True)
+    spec = {"argv": [sys.executable, "-m", "ipykernel_launcher", "-f", "{connection_file}"],
+            "display_name": "t2f_lite test kernel", "language": "python",
+            "env": {"T2F_FAST": "1", "PYTHONHASHSEED": "0"}}
+    (spec_dir / "kernel.json").write_text(json.dumps(spec))
+    saved = {k: os.environ.get(k) for k in ("JUPYTER_PATH", "T2F_FAST")}
+    os.environ["JUPYTER_PATH"] = os.pathsep.join([str(root)] + ([saved["JUPYTER_PATH"]] if saved["JUPYTER_PATH"] else []))
+    os.environ["T2F_FAST"] = "1"
+    yield
+    for k, v in saved.items():
+        if v is None:
+            os.environ.pop(k, None)
+        else:
+            os.environ[k] = v
+
+
+def run_notebook(nb: nbformat.NotebookNode, cwd: Path, budget_s: float | None = None) -> nbformat.NotebookNode:
+    """Execute a notebook in place; the whole notebook (not each cell) gets `budget_s` seconds
+    (default NOTEBOOK_TIMEOUT_S)."""
+    budget_s = NOTEBOOK_TIMEOUT_S if budget_s is None else budget_s
+    deadline = time.monotonic() + budget_s
+
+    def remaining(cell) -> int:
+        return max(1, int(deadline - time.monotonic()))
+
+    client = NotebookClient(nb, kernel_name=KERNEL, timeout=int(budget_s), timeout_func=remaining,
+                            resources={"metadata": {"path": str(cwd)}}, allow_errors=False)
+    client.execute()
+    return nb
+
+
+def _failure(name: str, exc: BaseException) -> str:
+    text = str(exc)
+    text = re.sub(r"\x1b\[[0-9;]*m", "", text)  # drop ANSI colours from IPython tracebacks
+    return f"{name} failed:\n{text[-6000:]}"
+
+
+@pytest.mark.parametrize("path", NOTEBOOKS, ids=[p.name for p in NOTEBOOKS])
+def test_notebook_runs_in_fast_mode(path, kernel_env):
+    nb = nbformat.read(path, as_version=4)
+    nb.cells.append(nbformat.v4.new_code_cell(NO_MPL_CELL))
+    message = ""
+    try:
+        run_notebook(nb, NOTEBOOKS_DIR)
+    except (CellExecutionError, CellTimeoutError, DeadKernelError) as exc:
+        kind = "timed out" if isinstance(exc, CellTimeoutError) else type(exc).__name__
+        message = _failure(f"{path.name} ({kind}, budget {NOTEBOOK_TIMEOUT_S:g} s)", exc)
+    if message:  # failed outside the except block, so the report is the cell's error alone
+        pytest.fail(message, pytrace=False)
+
+
+@pytest.mark.parametrize("path", NOTEBOOKS, ids=[p.name for p in NOTEBOOKS])
+def test_notebook_does_not_import_matplotlib(path):
+    nb = nbformat.read(path, as_version=4)
+    for i, cell in enumerate(nb.cells):
+        if cell.cell_type == "code" and MPL_IMPORT.search(cell.source):
+            pytest.fail(f"{path.name}, cell {i}: matplotlib is never used here; show images with t2f_lite.viz.show")
+
+
+def test_runner_uses_this_interpreter_fast_mode_and_inline_png(kernel_env, tmp_path):
+    """The harness itself: the kernel is sys.executable, sees T2F_FAST=1, runs in cwd, shows PNGs,
+    grades an exercise, and a failing cell's error reaches the test."""
+    nb = nbformat.v4.new_notebook()
+    nb.cells = [
+        nbformat.v4.new_code_cell("import os, sys\nprint(sys.executable, os.environ.get('T2F_FAST'), os.getcwd())"),
+        nbformat.v4.new_code_cell("import numpy as np\nfrom t2f_lite import viz\n"
+                                  "viz.show(np.zeros((8, 8, 3), np.uint8))"),
+        nbformat.v4.new_code_cell(  # the exercises' last cell: the grader forks inside a kernel
+            "from t2f_lite.grading import grade_in_notebook\n"
+            f"grade_in_notebook({str(EX01)!r}, {str(GOOD)!r}, timeout_s=20)"),
+        nbformat.v4.new_code_cell(NO_MPL_CELL),
+    ]
+    run_notebook(nb, tmp_path, budget_s=120)
+    assert "ex01_fold_metrics: 10 / 10 points" in nb.cells[2].outputs[0]["text"]
+    exe, fast, cwd = nb.cells[0].outputs[0]["text"].split()
+    assert Path(exe).resolve() == Path(sys.executable).resolve()
+    assert fast == "1" and Path(cwd).resolve() == tmp_path.resolve()
+    outputs = nb.cells[1].outputs
+    assert len(outputs) == 1 and "image/png" in outputs[0]["data"]  # show() returns None: no repr
+
+    bad = nbformat.v4.new_notebook()
+    bad.cells = [nbformat.v4.new_code_cell("x = 1"), nbformat.v4.new_code_cell("raise ValueError('cell two broke')")]
+    with pytest.raises(CellExecutionError, match="cell two broke"):
+        run_notebook(bad, tmp_path, budget_s=120)

@@ -1,0 +1,354 @@
+"""DoRA / LoRA / IA3 from scratch (issue 4 item 1): the must-shows, in float64 where they ask."""
+from __future__ import annotations
+
+import copy
+
+import pytest
+import torch
+from torch import nn
+
+from t2f_lite import peft
+from t2f_lite.io import save_torch
+from t2f_lite.peft import (DoRALinear, IA3Linear, LoRALinear, adapter_state_dict, inject_adapters,
+                           load_adapter_state_dict, load_adapters, merge, save_adapters,
+                           trainable_parameters, unmerge)
+
+
+def _linear(i=6, o=5, bias=True, dtype=torch.float64, seed=0):
+    torch.manual_seed(seed)
+    return nn.Linear(i, o, bias=bias).to(dtype)
+
+
+def _perturb(layer: nn.Module, seed=1, scale=0.5):
+    """Move the adapter away from its initialisation (B != 0, m != ||W||, l != 1)."""
+    g = torch.Generator().manual_seed(seed)
+    with torch.no_grad():
+        for p in layer.adapter_parameters().values():
+            p.add_(scale * torch.randn(p.shape, generator=g, dtype=p.dtype))
+    return layer
+
+
+def _make(kind, base, r=3, alpha=5.0):
+    return IA3Linear(base) if kind == "ia3" else {"dora": DoRALinear, "lora": LoRALinear}[kind](
+        base, r=r, alpha=alpha)
+
+
+class Attention(nn.Module):
+    def __init__(self, d=8):
+        super().__init__()
+        self.q_proj, self.k_proj = nn.Linear(d, d), nn.Linear(d, d)
+        self.v_proj, self.out_proj = nn.Linear(d, d), nn.Linear(d, d)
+        self.norm = nn.LayerNorm(d)
+
+    def forward(self, x):                                   # x (B, T, D)
+        q, k, v = self.q_proj(x), self.k_proj(x), self.v_proj(x)
+        att = torch.softmax(q @ k.transpose(-1, -2) / q.shape[-1] ** 0.5, dim=-1)
+        return self.norm(x + self.out_proj(att @ v))
+
+
+class Tiny(nn.Module):
+    def __init__(self, d=8, layers=2):
+        super().__init__()
+        self.embed = nn.Linear(3, d)
+        self.layers = nn.ModuleList(Attention(d) for _ in range(layers))
+        self.head = nn.Linear(d, 1)
+
+    def forward(self, x):
+        h = self.embed(x)
+        for layer in self.layers:
+            h = layer(h)
+        return self.head(h)
+
+
+def _tiny(seed=0):
+    torch.manual_seed(seed)
+    return Tiny().double()
+
+
+# --- DoRA: the issue's must-shows --------------------------------------------------------------
+
+def test_dora_parameters_shapes_and_init():
+    base = _linear(6, 5)
+    d = DoRALinear(base, r=3, alpha=6.0)
+    assert isinstance(d.lora_A, nn.Parameter) and d.lora_A.shape == (3, 6)
+    assert isinstance(d.lora_B, nn.Parameter) and d.lora_B.shape == (5, 3)
+    assert isinstance(d.magnitude, nn.Parameter) and d.magnitude.shape == (5,)
+    assert d.scaling == pytest.approx(2.0)
+    assert torch.all(d.lora_B == 0) and d.lora_A.abs().sum() > 0
+    # row norms: one per output feature, the norm over the input dimension
+    torch.testing.assert_close(d.magnitude.detach(), base.weight.detach().norm(dim=1))
+    assert not base.weight.requires_grad and not base.bias.requires_grad
+    assert d.lora_A.requires_grad and d.lora_B.requires_grad and d.magnitude.requires_grad
+
+
+@pytest.mark.parametrize("dtype", [torch.float32, torch.float64])
+def test_dora_equals_base_at_init(dtype):
+    base = _linear(16, 12, dtype=dtype)
+    d = DoRALinear(base, r=4, alpha=8.0)
+    x = torch.randn(3, 7, 16, dtype=dtype)                  # (B, T, D)
+    err = (d(x) - base(x)).abs().max().item()
+    assert err <= 1e-6, err
+
+
+@pytest.mark.parametrize("kind", ["dora", "lora", "ia3"])
+@pytest.mark.parametrize("bias", [True, False])
+def test_merged_equals_unmerged_float64(kind, bias):
+    base = _linear(7, 5, bias=bias)
+    w0 = base.weight.detach().clone()
+    layer = _perturb(_make(kind, base))
+    x = torch.randn(4, 7, dtype=torch.float64)
+    y_unmerged = layer(x)
+    assert (y_unmerged - nn.functional.linear(x, w0, base.bias)).abs().max() > 1e-3  # adapter acts
+    lin = merge(layer)
+    assert type(lin) is nn.Linear
+    err = (lin(x) - y_unmerged).abs().max().item()
+    assert err <= 1e-5, err
+    assert (layer(x) - y_unmerged).abs().max().item() <= 1e-5       # merged wrapper runs the merge
+    unmerge(layer)
+    torch.testing.assert_close(base.weight.detach(), w0, atol=1e-12, rtol=0)
+    assert (layer(x) - y_unmerged).abs().max().item() <= 1e-12
+
+
+def test_dora_merged_weight_is_magnitude_times_unit_direction():
+    layer = _perturb(DoRALinear(_linear(7, 5), r=2, alpha=3.0))
+    w = peft.dora_merged_weight(layer.base.weight, layer.lora_A, layer.lora_B, layer.magnitude,
+                                layer.scaling)
+    # each output feature's row has norm |m| and the direction of V = W + s B A
+    torch.testing.assert_close(w.norm(dim=1), layer.magnitude.detach().abs())
+    v = layer.base.weight + layer.scaling * layer.lora_B @ layer.lora_A
+    cos = nn.functional.cosine_similarity(w, v, dim=1) * layer.magnitude.sign()
+    torch.testing.assert_close(cos, torch.ones(5, dtype=torch.float64))
+
+
+def test_gradcheck_float64_dora():
+    """DoRA's backward treats ||V|| as a constant (section 4.3), so finite differences through the
+    layer itself would see the norm move with A and B. Check (1) the layer's gradient in x and m
+    (which ||V|| does not depend on) and (2) the gradient in all of x, A, B, m with ||V|| held at
+    a fixed value: both are then exact derivatives of the forward, and gradcheck must pass."""
+    layer = _perturb(DoRALinear(_linear(5, 4), r=2, alpha=3.0))
+    W, b, s = layer.base.weight, layer.base.bias, layer.scaling
+    A, B = layer.lora_A.detach(), layer.lora_B.detach()
+    x = torch.randn(3, 5, dtype=torch.float64, requires_grad=True)
+    m = layer.magnitude.detach().clone().requires_grad_(True)
+
+    def f_layer(x, m):
+        return torch.func.functional_call(layer, {"magnitude": m}, (x,))
+
+    assert torch.autograd.gradcheck(f_layer, (x, m), eps=1e-6, atol=1e-6)
+    n0 = peft.dora_weight_norm(W, A, B, s)
+
+    def f_fixed_norm(x, A, B, m):
+        return peft.dora_forward(x, W, b, A, B, m, s, weight_norm=n0)
+
+    args = (x, A.clone().requires_grad_(True), B.clone().requires_grad_(True), m)
+    assert torch.autograd.gradcheck(f_fixed_norm, args, eps=1e-6, atol=1e-6)
+    torch.testing.assert_close(f_fixed_norm(*args), layer(x))       # same forward as the layer
+
+
+@pytest.mark.parametrize("kind", ["lora", "ia3"])
+def test_gradcheck_float64(kind):
+    layer = _perturb(_make(kind, _linear(5, 4), r=2, alpha=3.0))
+    names = list(layer.adapter_parameters())
+    x = torch.randn(3, 5, dtype=torch.float64, requires_grad=True)
+
+    def f(x, *params):
+        return torch.func.functional_call(layer, dict(zip(names, params)), (x,))
+
+    params = tuple(p.detach().clone().requires_grad_(True) for p in layer.adapter_parameters().values())
+    assert torch.autograd.gradcheck(f, (x, *params), eps=1e-6, atol=1e-5)
+
+
+def test_dora_norm_is_detached():
+    """Gradients equal a manual computation in which ||V|| is a constant (DoRA section 4.3),
+    and differ from the gradient through the norm (so the test can tell the two apart)."""
+    layer = _perturb(DoRALinear(_linear(6, 4), r=2, alpha=4.0))
+    x = torch.randn(5, 6, dtype=torch.float64)
+    g_out = torch.randn(5, 4, dtype=torch.float64)
+    (layer(x) * g_out).sum().backward()
+    got = {n: p.grad.clone() for n, p in layer.adapter_parameters().items()}
+
+    W, b, s = layer.base.weight.detach(), layer.base.bias.detach(), layer.scaling
+
+    def manual(detach: bool):
+        A = layer.lora_A.detach().clone().requires_grad_(True)
+        B = layer.lora_B.detach().clone().requires_grad_(True)
+        m = layer.magnitude.detach().clone().requires_grad_(True)
+        V = W + s * B @ A
+        n = V.norm(dim=1)
+        if detach:
+            n = n.detach()
+        y = x @ (m.unsqueeze(1) * V / n.unsqueeze(1)).T + b
+        (y * g_out).sum().backward()
+        return {"lora_A": A.grad, "lora_B": B.grad, "magnitude": m.grad}
+
+    want = manual(detach=True)
+    for name in want:
+        torch.testing.assert_close(got[name], want[name], atol=1e-10, rtol=1e-10)
+    through = manual(detach=False)
+    assert (through["lora_A"] - got["lora_A"]).abs().max() > 1e-6
+
+
+def test_alpha_is_used():
+    for cls in (DoRALinear, LoRALinear):
+        outs = []
+        for alpha in (2.0, 8.0):
+            layer = _perturb(cls(_linear(6, 4), r=2, alpha=alpha))   # same seeds: same A, B, m
+            assert layer.scaling == pytest.approx(alpha / 2)
+            outs.append(layer(torch.ones(1, 6, dtype=torch.float64)))
+        assert (outs[0] - outs[1]).abs().max() > 1e-3, cls.__name__
+
+
+def test_lora_and_ia3_formulas():
+    base = _linear(6, 4)
+    lo = _perturb(LoRALinear(copy.deepcopy(base), r=2, alpha=6.0))
+    x = torch.randn(3, 6, dtype=torch.float64)
+    torch.testing.assert_close(lo(x), base(x) + 3.0 * x @ lo.lora_A.T @ lo.lora_B.T)
+    ia = IA3Linear(copy.deepcopy(base))
+    torch.testing.assert_close(ia(x), base(x))                       # l = 1 at init
+    _perturb(ia)
+    torch.testing.assert_close(ia(x), ia.ia3_l * base(x))
+
+
+def test_bad_input_errors():
+    base = _linear()
+    for bad_r in (0, -1, 2.5, True, "4"):
+        with pytest.raises(ValueError, match="r"):
+            DoRALinear(base, r=bad_r)
+    for bad_alpha in (0, -1.0, float("nan"), float("inf"), None):
+        with pytest.raises(ValueError, match="alpha"):
+            LoRALinear(base, alpha=bad_alpha)
+    for cls in (DoRALinear, LoRALinear, IA3Linear):
+        with pytest.raises(ValueError, match="nn.Linear"):
+            cls(nn.Conv2d(1, 1, 1))
+        with pytest.raises(ValueError, match="already an adapter"):
+            cls(DoRALinear(_linear()))
+    with pytest.raises(ValueError, match=r"expected input \(\.\.\., 6\)"):
+        DoRALinear(_linear())(torch.zeros(2, 5, dtype=torch.float64))
+    with pytest.raises(ValueError, match="kind"):
+        inject_adapters(_tiny(), kind="qlora")
+    with pytest.raises(ValueError, match="no submodule named"):
+        inject_adapters(_tiny(), kind="dora", targets=("query",))
+    with pytest.raises(ValueError, match="only"):
+        inject_adapters(_tiny(), kind="lora", targets=("norm",))
+    with pytest.raises(ValueError, match="merge"):
+        merge(_linear())
+    layer = DoRALinear(_linear())
+    merge(layer)
+    with pytest.raises(ValueError, match="already merged"):
+        merge(layer)
+
+
+def test_zero_weight_row_gives_no_nan():
+    base = _linear(4, 3)
+    with torch.no_grad():
+        base.weight[1] = 0
+    d = DoRALinear(base)
+    y = d(torch.randn(2, 4, dtype=torch.float64))
+    assert torch.isfinite(y).all()
+    x = torch.randn(2, 4, dtype=torch.float64)
+    torch.testing.assert_close(d(x), base(x))              # the zero row outputs its bias
+
+
+# --- whole models ------------------------------------------------------------------------------
+
+@pytest.mark.parametrize("kind", ["dora", "lora", "ia3"])
+def test_inject_freezes_all_but_adapters(kind):
+    model = _tiny()
+    x = torch.randn(2, 5, 3, dtype=torch.float64)
+    y0 = model(x)
+    inject_adapters(model, kind=kind, r=2, alpha=4.0)
+    adapters = [(n, m) for n, m in model.named_modules() if isinstance(m, peft.ADAPTER_TYPES)]
+    assert sorted(n for n, _ in adapters) == ["layers.0.q_proj", "layers.0.v_proj",
+                                              "layers.1.q_proj", "layers.1.v_proj"]
+    assert all(type(m.k_proj) is nn.Linear and type(m.out_proj) is nn.Linear for m in model.layers)
+    trainable = {n for n, p in model.named_parameters() if p.requires_grad}
+    want = {f"{a}.{p}" for a, m in adapters for p in m.adapter_parameters()}
+    assert trainable == want
+    t, total = trainable_parameters(model)
+    assert t == sum(p.numel() for a, m in adapters for p in m.adapter_parameters().values())
+    assert total == sum(p.numel() for p in model.parameters()) and 0 < t < total
+    torch.testing.assert_close(model(x), y0)                         # equal to the base at init
+    model(x).sum().backward()                                        # only adapters get gradients
+    assert all((p.grad is not None) == (n in want) for n, p in model.named_parameters())
+
+
+def test_inject_none_full_and_targets():
+    model = inject_adapters(_tiny(), kind="none")
+    assert trainable_parameters(model)[0] == 0
+    model = inject_adapters(_tiny(), kind="full")
+    t, total = trainable_parameters(model)
+    assert t == total and not adapter_state_dict(model)
+    model = inject_adapters(_tiny(), kind="dora", targets=("q_proj", "k_proj", "v_proj", "out_proj"))
+    assert all(isinstance(getattr(m, n), DoRALinear) for m in model.layers
+               for n in ("q_proj", "k_proj", "v_proj", "out_proj"))
+    with pytest.raises(ValueError, match="already has adapters"):
+        inject_adapters(model, kind="lora")
+
+
+def test_adapter_save_load_round_trip(tmp_path):
+    model = inject_adapters(_tiny(0), kind="dora", r=2, alpha=4.0)
+    for _, m in model.named_modules():
+        if isinstance(m, DoRALinear):
+            _perturb(m, seed=3)
+    sd = adapter_state_dict(model)
+    assert set(sd) == {f"layers.{i}.{p}.{n}" for i in (0, 1) for p in ("q_proj", "v_proj")
+                       for n in ("lora_A", "lora_B", "magnitude")}
+    path = tmp_path / "adapters.pt"
+    save_adapters(model, path)
+    other = inject_adapters(_tiny(0), kind="dora", r=2, alpha=4.0)     # same backbone, fresh adapter
+    x = torch.randn(2, 4, 3, dtype=torch.float64)
+    assert (other(x) - model(x)).abs().max() > 1e-4
+    load_adapters(other, path)
+    torch.testing.assert_close(other(x), model(x), atol=0, rtol=0)
+    for k, v in adapter_state_dict(other).items():
+        assert torch.equal(v, sd[k])
+    # the plain-dict route too
+    third = inject_adapters(_tiny(0), kind="dora", r=2, alpha=4.0)
+    load_adapter_state_dict(third, sd)
+    torch.testing.assert_close(third(x), model(x), atol=0, rtol=0)
+
+
+def test_adapter_load_errors(tmp_path):
+    model = inject_adapters(_tiny(), kind="dora", r=2, alpha=4.0)
+    path = tmp_path / "adapters.pt"
+    save_adapters(model, path)
+    # a damaged (truncated) file
+    bad = tmp_path / "damaged.pt"
+    bad.write_bytes(path.read_bytes()[: len(path.read_bytes()) // 2])
+    with pytest.raises(ValueError, match="damaged"):
+        load_adapters(inject_adapters(_tiny(), kind="dora", r=2, alpha=4.0), bad)
+    with pytest.raises(FileNotFoundError):
+        load_adapters(model, tmp_path / "missing.pt")
+    # another format
+    save_torch(tmp_path / "plain.pt", {"w": torch.zeros(2)})
+    with pytest.raises(ValueError, match="not a t2f_lite adapter file"):
+        load_adapters(model, tmp_path / "plain.pt")
+    # wrong kind / r / alpha
+    with pytest.raises(ValueError, match="kind"):
+        load_adapters(inject_adapters(_tiny(), kind="lora", r=2, alpha=4.0), path)
+    with pytest.raises(ValueError, match="r="):
+        load_adapters(inject_adapters(_tiny(), kind="dora", r=3, alpha=4.0), path)
+    with pytest.raises(ValueError, match="alpha"):
+        load_adapters(inject_adapters(_tiny(), kind="dora", r=2, alpha=8.0), path)
+    with pytest.raises(ValueError, match="no adapters"):
+        load_adapters(_tiny(), path)
+    # mismatched keys and shapes in a plain state dict
+    sd = adapter_state_dict(model)
+    with pytest.raises(ValueError, match="missing 1"):
+        load_adapter_state_dict(model, {k: v for k, v in sd.items() if not k.endswith("magnitude")
+                                        or not k.startswith("layers.0.q")})
+    with pytest.raises(ValueError, match="unexpected 1"):
+        load_adapter_state_dict(model, {**sd, "layers.9.q_proj.lora_A": sd["layers.0.q_proj.lora_A"]})
+    with pytest.raises(ValueError, match=r"shape \(3, 8\)"):
+        load_adapter_state_dict(model, {**sd, "layers.0.q_proj.lora_A": torch.zeros(3, 8)})
+    with pytest.raises(ValueError, match="NaN"):
+        load_adapter_state_dict(model, {**sd, "layers.0.q_proj.magnitude": torch.full((8,), float("nan"))})
+    with pytest.raises(ValueError, match="no adapters"):
+        save_adapters(_tiny(), tmp_path / "x.pt")
+
+
+def test_deterministic():
+    def run():
+        torch.manual_seed(7)
+        return DoRALinear(nn.Linear(6, 4), r=2).lora_A.detach()
+    assert torch.equal(run(), run())

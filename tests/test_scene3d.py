@@ -1,0 +1,38 @@
+"""meshcat scene: build, animate, export static HTML, no server left behind."""
+import numpy as np
+import pytest
+
+from t2f_lite import primitives as pr, scene3d
+
+
+def test_scene_static_html_and_cleanup(tmp_path):
+    g = np.stack(np.meshgrid(np.linspace(-0.2, 0.2, 6), np.linspace(-0.2, 0.2, 6)), -1).reshape(-1, 2)
+    faces = scene3d.grid_faces(6, 6)
+    assert faces.shape == (50, 3)
+    vis = scene3d.build_scene(cloth_positions=g, cloth_faces=faces, cloth_heights=np.zeros(36))
+    proc = vis.window.server_proc
+    try:
+        tr = pr.pick_place_trajectory([0.2, 0.2, 0.0], [-0.2, 0.2, 0.0])
+        n = scene3d.animate(vis, tr.q, [g, g + 0.01], faces, stride=10)
+        assert n == len(range(0, len(tr), 10))
+        html = scene3d.static_html(vis, tmp_path / "scene.html")
+        assert (tmp_path / "scene.html").read_text() == html
+        assert len(html) > 100_000 and "<html" in html.lower()
+        inline = scene3d.show_inline(vis)
+        assert "srcdoc=" in inline.data
+    finally:
+        scene3d.close(vis)
+    assert proc.poll() is not None  # the zmq server subprocess is gone
+    assert vis not in scene3d._OPEN
+
+
+def test_robot_visuals_and_errors():
+    vis_list = scene3d.robot_visuals()
+    links = {v[0] for v in vis_list}
+    assert {"base_link", "link1", "link6", "flange"} <= links and len(vis_list) >= 12
+    poses = scene3d.robot_link_poses(np.zeros(6))
+    assert set(poses) == set(__import__("t2f_lite.robot", fromlist=["x"]).LINK_NAMES)
+    with pytest.raises(ValueError, match="faces"):
+        scene3d._check_faces(np.array([[0, 1, 9]]), 3)
+    with pytest.raises(ValueError, match="positions"):
+        scene3d.cloth_vertices(np.zeros((5, 4)))
