@@ -69,7 +69,7 @@ def run(fast: bool = False) -> dict:
         times = []
         for rep in range(3):
             t = time.perf_counter()
-            res = robot.ik(target, seed=rep)
+            res = robot.ik(target, seed=100 + rep)  # not seed 1, which drew the target angles
             times.append((time.perf_counter() - t) * 1000)
         out["ik_converged"] = float(res.converged.double().mean())
         out["ik_max_pos_err_m"] = float(res.pos_err[res.converged].max())

@@ -18,7 +18,7 @@ from .camera import TABLE_HALF_M
 from .cloth import copy_cloth, keypoint_xy, make_garment, pick_place, settle
 from .garments import GARMENT_KINDS
 from .metrics import fold_target, mask_iou, mpd
-from .render import cloth_mask, render
+from .rendering import cloth_mask, render
 
 
 def analytic_fold(kind_seed: tuple[str, int], pick: str, place: str) -> dict:
@@ -29,6 +29,7 @@ def analytic_fold(kind_seed: tuple[str, int], pick: str, place: str) -> dict:
     p, q = keypoint_xy(cloth, pick), keypoint_xy(cloth, place)
     target = copy_cloth(cloth)
     target.pos = fold_target(flat, p, q)
+    target.layer = np.any(target.pos != flat, axis=1).astype(np.int64)  # the flap lies on top
     pick_place(cloth, p, q)
     return {"mpd": mpd(cloth.pos, target.pos), "iou": mask_iou(cloth_mask(cloth), cloth_mask(target))}
 

@@ -1,4 +1,4 @@
-"""The cloth: a 2D pymunk mass-spring model with table friction, a picker and layers (section V-A).
+"""The cloth: a 2D pymunk mass-spring model with table friction, a picker and layers (section IV-A).
 
 The paper simulates with SoftGym on NVIDIA FleX. Here the cloth is a 2.5D model that installs with pip:
 
@@ -12,10 +12,11 @@ The paper simulates with SoftGym on NVIDIA FleX. Here the cloth is a 2.5D model 
   bisector of the grasped particle and the place point; the flap is the part of the cloth connected to
   the grasped particle on its side of that line. Its angle follows the picker's height and distance
   from the line along the path, so a robot path (primitives.py) drives the cloth as the robot moves.
-  When the line does not cut the cloth, or the part on the pick side is the larger part of the
-  cloth (more than MAX_FLAP_FRACTION of the particles: friction holds the smaller part, the picker
-  pulls the larger one), or the flap would land off the table, nothing folds over: the picker drags
-  the cloth through pymunk (friction and tension-only links).
+  When the line does not cut the cloth, or the part on the pick side is clearly the larger part
+  (friction holds the smaller part, the picker pulls the larger one: more than MAX_FLAP_RATIO times
+  the rest, counting particles farther than half a grid spacing from the line so that a fold in half
+  stays a fold under a millimetre of error), or the flap would land off the table, nothing folds
+  over: the picker drags the cloth through pymunk (friction and tension-only links).
 - After a fold, the flap lies on top: every particle carries a layer index, the renderer draws the
   top layer last and the depth image sees it; a flipped flap shows the cloth's back colour.
 Self-collision is not modelled.
@@ -39,7 +40,7 @@ GRAVITY = 9.81
 DT = 1.0 / 120.0
 LIFT_HEIGHT_M = 0.1
 GRASP_RADIUS_M = 0.03  # a pick farther than this from every particle misses the cloth
-MAX_FLAP_FRACTION = 0.6  # a larger "flap" is not lifted over: the picker drags the cloth instead
+MAX_FLAP_RATIO = 1.25  # a flap up to this much larger than the rest folds over; a larger one drags
 
 
 @dataclass
@@ -49,7 +50,7 @@ class Cloth:
     pos: (N, 2) world xy of every particle (metres); layer: (N,) int, 0 on the table;
     rest: (N, 2) particle positions in the garment frame; links (L, 2), rest_len (L,);
     faces (F, 3); keypoints: name -> particle index; angle, shift: the initial pose.
-    The pymunk space is shared by cloths of the same grid and loaded from pos per action (_space).
+    The pymunk space is built on first use and loaded from pos at every action (see _space).
     """
 
     kind: str
@@ -66,6 +67,7 @@ class Cloth:
     shift: np.ndarray
     size: dict
     history: list = field(default_factory=list)
+    _space: object = field(default=None, repr=False, compare=False)
 
     @property
     def n_particles(self) -> int:
@@ -154,29 +156,16 @@ def _check_xy(xy, name: str, limit: float = TABLE_HALF_M) -> np.ndarray:
 _BODY_FIELDS = pymunk.batch.BodyFields.POSITION | pymunk.batch.BodyFields.VELOCITY
 
 
-_SPACES: dict = {}  # topology -> pymunk space, shared by every cloth of that topology
-_MAX_SPACES = 32
-
-
 def _space(cloth: Cloth) -> pymunk.Space:
-    """The pymunk space for this cloth: bodies, tension-only links, table friction.
+    """The cloth's pymunk space: bodies, tension-only links, table friction; built on first use.
 
-    Building a space costs far more than stepping it, so one space serves every cloth with the same
-    particle grid (same kind and grid size): each action writes its cloth's state (positions,
-    velocities, link rest lengths) into the space before stepping and reads it back after.
+    Each cloth owns its space: pymunk warm-starts its solver from the impulses of the last step, so a
+    space shared between cloths would make one cloth's future depend on another's past. A copy of a
+    cloth (copy_cloth) starts a fresh space.
     """
-    key = (cloth.kind, cloth.n_particles, hash(cloth.links.tobytes()))
-    space = _SPACES.get(key)
-    if space is None:
-        if len(_SPACES) >= _MAX_SPACES:
-            _SPACES.pop(next(iter(_SPACES)))
-        space = _build_space(cloth)
-        _SPACES[key] = space
-    if space._t2f["rest_len"] is not cloth.rest_len:
-        for j, r in zip(space._t2f["links"], cloth.rest_len):
-            j.max = float(r)
-        space._t2f["rest_len"] = cloth.rest_len
-    return space
+    if cloth._space is None:
+        cloth._space = _build_space(cloth)
+    return cloth._space
 
 
 def _build_space(cloth: Cloth) -> pymunk.Space:
@@ -263,14 +252,19 @@ def _set_friction(cloth: Cloth, on: np.ndarray) -> None:
     current[:] = on
 
 
-def settle(cloth: Cloth, steps: int = 20) -> Cloth:
-    """Let the cloth come to rest on the table under friction and its tension-only links."""
+def settle(cloth: Cloth, steps: int = 10) -> Cloth:
+    """Let the cloth come to rest on the table under friction and its tension-only links.
+
+    pymunk's solver resolves the links a fixed number of iterations per step, so a strain-limiting
+    pass (limit_strain) ends the settle: no link stays longer than 5 % over its rest length.
+    """
     _write_state(cloth)
     space = _space(cloth)
     _set_friction(cloth, np.ones(cloth.n_particles, dtype=bool))
     for _ in range(steps):
         space.step(DT)
     cloth.pos, _ = _read_state(cloth)
+    limit_strain(cloth, max_strain=1.05)
     return cloth
 
 
@@ -300,17 +294,24 @@ def _neighbours(cloth: Cloth) -> list[np.ndarray]:
     return [both[starts[i]:starts[i + 1], 1] for i in range(n)]
 
 
+PINCH_RADIUS_M = 0.012  # the gripper closes on every layer stacked within this of the grasp
+
+
 def flap_particles(cloth: Cloth, grasped: int, place_xy: np.ndarray) -> np.ndarray:
-    """Boolean (N,) mask of the flap: connected to the grasped particle on its side of the fold line."""
+    """Boolean (N,) mask of the flap: the cloth on the grasped particle's side of the fold line that
+    is linked to what the gripper holds. The gripper pinches the whole stack under it (every layer
+    within PINCH_RADIUS_M of the grasped particle), so a folded part is lifted with the layer below.
+    """
     c, d = fold_line(cloth.pos[grasped], place_xy)
     normal = np.array([d[1], -d[0]])
     side = (cloth.pos - c) @ normal
     side *= np.sign(side[grasped])
     allowed = side > 1e-6  # particles on the line itself stay where they are
+    held = np.linalg.norm(cloth.pos - cloth.pos[grasped], axis=1) <= PINCH_RADIUS_M
     nbrs = _neighbours(cloth)
     flap = np.zeros(cloth.n_particles, dtype=bool)
-    flap[grasped] = True
-    stack = [grasped]
+    stack = [int(i) for i in np.flatnonzero(held & allowed)] + [grasped]
+    flap[stack] = True
     while stack:
         i = stack.pop()
         for j in nbrs[i]:
@@ -372,7 +373,7 @@ def pick_place(cloth: Cloth, pick_xy, place_xy=None, *, path: np.ndarray | None 
         cloth.history.append(out)
         return out
     flap = flap_particles(cloth, idx, place)
-    if flap.sum() > MAX_FLAP_FRACTION * cloth.n_particles or not _lands_on_table(cloth, idx, flap, place):
+    if _flap_too_large(cloth, idx, flap, place) or not _lands_on_table(cloth, idx, flap, place):
         out.update(mode="drag", n_flap=0)
         _drag(cloth, idx, path)
     else:
@@ -390,6 +391,14 @@ def _reflected(cloth: Cloth, idx: int, flap: np.ndarray, place: np.ndarray) -> n
     rel = cloth.pos[flap] - c
     along = rel @ d
     return c + 2.0 * along[:, None] * d[None, :] - rel
+
+
+def _flap_too_large(cloth: Cloth, idx: int, flap: np.ndarray, place: np.ndarray) -> bool:
+    c, d = fold_line(cloth.pos[idx], place)
+    dist = np.abs((cloth.pos - c) @ np.array([d[1], -d[0]]))
+    far = dist > 0.5 * G.SPACING_M
+    n_flap, n_rest = int((flap & far).sum()), int((~flap & far).sum())
+    return n_rest == 0 or n_flap > MAX_FLAP_RATIO * n_rest
 
 
 def _lands_on_table(cloth: Cloth, idx: int, flap: np.ndarray, place: np.ndarray) -> bool:
@@ -449,7 +458,7 @@ def long_range_attach(cloth: Cloth, pinned: int) -> None:
 
 
 def limit_strain(cloth: Cloth, pinned: int | None = None, max_strain: float = 1.08,
-                 iterations: int = 100) -> None:
+                 iterations: int = 400) -> None:
     """Strain limiting (Provot 1995): shorten links stretched past max_strain x rest length.
 
     The pymunk solver runs a fixed number of iterations per step, so a fast drag can leave links

@@ -4,7 +4,7 @@ Every demonstration is one sub-task of one expert episode: the RGB-D observation
 the instruction, the pick and place pixels, and (built on the fly) the Gaussian ground-truth heatmaps
 Q^gt_pick and Q^gt_place (sigma 5 px at 224 px, peak 1, as in BiFold; FACTS.md).
 
-Splits (section IV-A):
+Splits (section IV-B):
 - train: seen wording, every plan and mirror variant of tasks.py, unseen-task steps never stored;
   garment seeds below TEST_SEED_BASE;
 - test SI / UI / UT: the plans' seen-task steps in seen wording (SI) or unseen wording (UI), and the
@@ -31,7 +31,7 @@ from . import language as L
 from .camera import CAMERA_HEIGHT_M, IMAGE_SIZE, project
 from .cloth import copy_cloth, make_garment, pick_place
 from .io import atomic_path, write_json
-from .render import render
+from .rendering import render
 from .tasks import TASK_NAMES, TASKS, oracle_action, training_plans
 
 FORMAT = "t2f_lite-demos-1"
@@ -147,6 +147,12 @@ def _write_shard(args: tuple) -> list[dict]:
             for r, d in enumerate(demos)]
 
 
+def make_demonstrations(out_dir: str | os.PathLike, n: int, seed: int = 0, condition: str = "train",
+                        **kw) -> Path:
+    """Alias of generate() under the name the notebooks use."""
+    return generate(out_dir, n, seed, condition, **kw)
+
+
 def generate(out_dir: str | os.PathLike, n: int, seed: int = 0, condition: str = "train",
              size: int = IMAGE_SIZE, workers: int = 2, progress: bool = True) -> Path:
     """Generate n demonstrations of a condition (train | SI | UI | UT) into out_dir; returns it.
@@ -184,7 +190,7 @@ def generate(out_dir: str | os.PathLike, n: int, seed: int = 0, condition: str =
 
 def _progress(total: int, desc: str, enabled: bool):
     try:
-        from tqdm.auto import tqdm
+        from tqdm import tqdm
 
         return tqdm(total=total, desc=desc, disable=not enabled, unit="shard")
     except ImportError:  # pragma: no cover - tqdm is in environment.txt

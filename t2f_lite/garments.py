@@ -1,4 +1,4 @@
-"""Garments as particle grids: outlines, links and named keypoints (the SoftGym stand-in, section V-A).
+"""Garments as particle grids: outlines, links and named keypoints (the SoftGym stand-in, section IV-A).
 
 A garment is a regular grid of particles (spacing about 2 cm) that fills an outline polygon drawn in
 the garment's own frame: origin at the garment's centre, x to the garment's right as you look at it
@@ -142,7 +142,9 @@ def build_garment(kind: str, size: dict) -> GarmentSpec:
     """Fill the outline with a particle grid and link it (structural, shear, bending)."""
     outline, kp = _OUTLINES[check_kind(kind)](size)
     lo, hi = outline.min(0), outline.max(0)
-    n = np.maximum(np.round((hi - lo) / SPACING_M).astype(int), 1)
+    # an even number of cells per side puts a row of particles on every centre line, so folds in
+    # half crease along particles instead of losing half a cell
+    n = np.maximum(2 * np.round((hi - lo) / (2 * SPACING_M)).astype(int), 2)
     step = (hi - lo) / n  # close to 2 cm, exact fit of the bounding box
     gi, gj = np.meshgrid(np.arange(n[0] + 1), np.arange(n[1] + 1), indexing="ij")
     grid = np.stack([gi.ravel(), gj.ravel()], 1)

@@ -3,7 +3,7 @@
 Section III-C of the paper: an instruction "Grasp the <pick part> of the <garment> and place it to the
 <place part>" is split at "and" into a pick segment and a place segment, one per decoder branch.
 
-Splits (section IV-A, after the public benchmark):
+Splits (section IV-B, after the public benchmark):
 - seen wording (training, SI test): SEEN_TEMPLATES with SEEN synonyms of parts and garments;
 - unseen wording (UI test only): UNSEEN_TEMPLATES with UNSEEN synonyms; no seen template and no seen
   synonym ever appears in a UI instruction, and no unseen one appears in training (tests check both);
@@ -50,7 +50,7 @@ UNSEEN_TEMPLATES = (
 
 GARMENT_WORDS = {
     "towel": {"seen": ("towel", "cloth", "square cloth"), "unseen": ("washcloth", "rag")},
-    "tshirt": {"seen": ("T-shirt", "shirt", "tee shirt"), "unseen": ("tee", "top")},
+    "tshirt": {"seen": ("T-shirt", "shirt", "tee shirt"), "unseen": ("jersey", "polo")},
     "trousers": {"seen": ("trousers", "pants", "pair of trousers"), "unseen": ("slacks", "jeans")},
 }
 

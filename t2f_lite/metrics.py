@@ -1,4 +1,4 @@
-"""Fold metrics of the paper's evaluation (section IV-A, after Deng et al. and BiFold).
+"""Fold metrics of the paper's evaluation (section IV-B, after Deng et al. and BiFold).
 
 - MPD, the mean particle distance between two cloth states, in metres;
 - mask IoU between two cloth masks;

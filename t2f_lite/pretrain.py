@@ -157,9 +157,9 @@ def run(demos: dict, out: str | os.PathLike, steps: int | None = None, minutes: 
         l.backward()
         opt.step()
         step += 1
-        history.append([step, float(l), parts["global"], parts["dense"]])
+        history.append([step, float(l.detach()), parts["global"], parts["dense"]])
         bar.update(1)
-        bar.set_postfix(loss=f"{float(l):.3f}", dense=f"{parts['dense']:.3f}")
+        bar.set_postfix(loss=f"{float(l.detach()):.3f}", dense=f"{parts['dense']:.3f}")
         if step % save_every == 0:
             checkpoint()
     bar.close()
@@ -190,6 +190,7 @@ def cli(argv: list[str]) -> int:
     ap.add_argument("--lr", type=float, default=1e-3)
     ap.add_argument("--save-every", type=int, default=50)
     ap.add_argument("--max-demos", type=int, default=None, help="use only the first N demonstrations")
+    ap.add_argument("--threads", type=int, default=2, help="torch threads (1 is faster on a busy machine)")
     a = ap.parse_args(argv)
     if a.steps is None and a.minutes is None:
         a.minutes = 5.0
@@ -197,7 +198,8 @@ def cli(argv: list[str]) -> int:
     root = ensure_demos(a.data, a.n, a.seed)
     demos = load_demos(root, a.max_demos)
     print(f"loaded {len(demos['rgb'])} demonstrations from {root} in {time.perf_counter() - t0:.1f} s")
-    ck = run(demos, a.out, a.steps, a.minutes, a.seed, a.loss, a.batch, a.lr, save_every=a.save_every)
+    ck = run(demos, a.out, a.steps, a.minutes, a.seed, a.loss, a.batch, a.lr, save_every=a.save_every,
+             threads=a.threads)
     last = ck["history"][-1] if ck["history"] else [0, float("nan"), float("nan"), float("nan")]
     print(f"pretrained SigLIP-lite ({a.loss}) for {ck['step']} steps in {ck['elapsed_s']:.0f} s: "
           f"loss {last[1]:.4f} (global {last[2]:.4f}, dense {last[3]:.4f}) -> {a.out}")

@@ -25,7 +25,7 @@ from .camera import IMAGE_SIZE, unproject
 from .cloth import Cloth, copy_cloth, keypoint_xy, make_garment, pick_place
 from .dataset import TEST_SEED_BASE, surface_pixel
 from .metrics import SUCCESS_MPD_M, mask_iou, mpd
-from .render import cloth_mask, render
+from .rendering import cloth_mask, render
 from .tasks import TASK_NAMES, TASKS, check_task, oracle_action
 
 Policy = Callable[[np.ndarray, np.ndarray, str], tuple]
@@ -69,7 +69,7 @@ def random_policy(seed: int = 0) -> Policy:
     rng = np.random.default_rng(seed)
 
     def policy(rgb: np.ndarray, depth: np.ndarray, instruction: str) -> tuple:
-        from .render import depth_mask
+        from .rendering import depth_mask
 
         vs, us = np.nonzero(depth_mask(depth))
         if len(us) == 0:
@@ -142,7 +142,7 @@ def evaluate(policy, episodes: int = 10, seed: int = 0, conditions: tuple = COND
     total = len(conditions) * len(tasks) * episodes
     bar = None
     if progress:
-        from tqdm.auto import tqdm
+        from tqdm import tqdm
         bar = tqdm(total=total, desc="episodes", unit="ep")
     for c in conditions:
         table[c] = {}

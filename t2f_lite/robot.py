@@ -137,9 +137,40 @@ def _origin_matrix(origin) -> np.ndarray:
     return T
 
 
+def _import_pk():
+    """Import pytorch_kinematics without importing matplotlib.
+
+    pytorch-kinematics 0.10 imports matplotlib.pyplot at the top of its ik.py only for plotting
+    helpers t2f_lite never calls; t2f_lite must not load matplotlib (notebooks check sys.modules), so
+    placeholder modules stand in during the import and are removed right after.
+    """
+    import sys
+    import types
+
+    if "pytorch_kinematics" in sys.modules:
+        return sys.modules["pytorch_kinematics"]
+    if "matplotlib" in sys.modules:  # the user loaded it already: nothing to avoid
+        import pytorch_kinematics as pk
+        return pk
+    stubs = {}
+    for name in ("matplotlib", "matplotlib.pyplot", "matplotlib.cm"):
+        mod = types.ModuleType(name)
+        mod.__t2f_placeholder__ = True
+        stubs[name] = mod
+    stubs["matplotlib"].pyplot, stubs["matplotlib"].cm = stubs["matplotlib.pyplot"], stubs["matplotlib.cm"]
+    sys.modules.update(stubs)
+    try:
+        import pytorch_kinematics as pk
+    finally:
+        for name, mod in stubs.items():
+            if sys.modules.get(name) is mod:
+                del sys.modules[name]
+    return pk
+
+
 @lru_cache(maxsize=None)
 def _chain_cached(dtype: torch.dtype, end: str):
-    import pytorch_kinematics as pk  # imports matplotlib internally; t2f_lite itself never does
+    pk = _import_pk()
 
     text = URDF_PATH.read_text()
     origins = {j.child: _origin_matrix(j.origin) for j in pk.URDF.from_xml_string(text).joints}
@@ -177,22 +208,32 @@ def _offsets(dtype: torch.dtype) -> torch.Tensor:
     return torch.stack(mats).to(dtype)
 
 
+@lru_cache(maxsize=None)
+def _offset_parts(dtype: torch.dtype):
+    """Rotations (8, 3, 3), translations (8, 3) of the offsets, and which are identity / zero."""
+    off = _offsets(dtype)
+    Ro, to = off[:, :3, :3], off[:, :3, 3]
+    rot_id = tuple(bool(torch.equal(r, torch.eye(3, dtype=dtype))) for r in Ro)
+    trans_zero = tuple(bool((t == 0).all()) for t in to)
+    return Ro, to, rot_id, trans_zero
+
+
 def _kin(q: torch.Tensor, end: int) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor, torch.Tensor]:
     """Fast FK on 3x3 blocks: joint axes z (B, 6, 3), joint points p (B, 6, 3), R_end, p_end.
 
     The same product as link_frames, but with rotations about z applied to columns instead of
     4x4 matrix products, so one IK iteration on B = 1000 costs about a millisecond.
     """
-    off = _offsets(q.dtype)
-    Ro, to = off[:, :3, :3], off[:, :3, 3]
+    Ro, to, rot_id, trans_zero = _offset_parts(q.dtype)
     B = q.shape[0]
     R = torch.eye(3, dtype=q.dtype).expand(B, 3, 3)
     p = torch.zeros(B, 3, dtype=q.dtype)
     c, s = torch.cos(q), torch.sin(q)
     zs, ps = [], []
     for i in range(N_JOINTS):
-        p = p + R @ to[i]
-        Rb = R @ Ro[i]
+        if not trans_zero[i]:  # skipping identity parts saves ~40% of the products
+            p = p + R @ to[i]
+        Rb = R if rot_id[i] else R @ Ro[i]
         x, y, z = Rb[:, :, 0], Rb[:, :, 1], Rb[:, :, 2]
         ci, si = c[:, i:i + 1], s[:, i:i + 1]
         R = torch.stack([x * ci + y * si, y * ci - x * si, z], dim=2)

@@ -213,9 +213,9 @@ def run(demos: dict, out: str | os.PathLike, config: dict | None = None, backbon
         loss.backward()
         opt.step()
         step += 1
-        history.append([step, float(loss)])
+        history.append([step, float(loss.detach())])
         bar.update(1)
-        bar.set_postfix(loss=f"{float(loss):.5f}")
+        bar.set_postfix(loss=f"{float(loss.detach()):.5f}")
         if step % save_every == 0:
             save()
     bar.close()
@@ -243,6 +243,7 @@ def cli(argv: list[str]) -> int:
     ap.add_argument("--out", default="runs/perception.pt")
     ap.add_argument("--save-every", type=int, default=200)
     ap.add_argument("--eval-data", default=None, help="demonstrations to report pixel errors on")
+    ap.add_argument("--threads", type=int, default=2, help="torch threads (1 is faster on a busy machine)")
     a = ap.parse_args(argv)
     t_start = time.perf_counter()
     root = ensure_demos(a.data, a.n, a.seed)
@@ -266,7 +267,7 @@ def cli(argv: list[str]) -> int:
     meta = {"command": "python -m t2f_lite train " + " ".join(argv), "data": str(root),
             "backbone": a.backbone}
     model = run(demos, a.out, config, backbone, steps, a.minutes, a.seed, a.batch, a.lr,
-                a.save_every, meta=meta)
+                a.save_every, threads=a.threads, meta=meta)
     t, n = trainable_parameters(model)
     print(f"trained {model.meta['steps']} steps in {model.meta['elapsed_s']:.0f} s; trainable "
           f"{t} / {n} parameters ({100 * t / n:.2f} %) -> {a.out}")

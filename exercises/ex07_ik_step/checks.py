@@ -34,7 +34,7 @@ def check_damping(m: types.ModuleType) -> None:
     q, target = _case(3, 0.2)
     for lam in (0.01, 0.3):
         assert_close(_call(m, q, target, damping=lam), robot.dls_step(q, target, damping=lam), atol=1e-8,
-                     name=f"q after one step with damping {lam}")
+                     what=f"q after one step with damping {lam}")
 
 
 def check_step_clamp(m: types.ModuleType) -> None:
@@ -46,10 +46,15 @@ def check_step_clamp(m: types.ModuleType) -> None:
 
 def check_converges(m: types.ModuleType) -> None:
     q, target = _case(5, 0.3)
-    for _ in range(30):
+    q_ref = q.clone()
+    for _ in range(20):
         q = _call(m, q, target)
-    e = robot.pose_error(robot.fk(q), target)
-    assert e[:, :3].norm(dim=1).max() < 1e-6, "30 steps should reach the target to 1 um"
+        q_ref = robot.dls_step(q_ref, target)
+    e = robot.pose_error(robot.fk(q), target)[:, :3].norm(dim=1)
+    e_ref = robot.pose_error(robot.fk(q_ref), target)[:, :3].norm(dim=1)
+    assert (e <= e_ref + 1e-7).all(), \
+        f"after 20 steps the position error is {float(e.max()):.2e} m; the reference reaches {float(e_ref.max()):.2e} m"
+    assert_close(q, q_ref, atol=1e-6, what="q after 20 steps")
 
 
 CHECKS = [

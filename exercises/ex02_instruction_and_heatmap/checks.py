@@ -1,0 +1,121 @@
+"""Checks of exercise 2 (the instruction splitter, section III-C, and the Gaussian target, section
+III-E), worth 10 points.
+
+The references are the library's own t2f_lite.language.split_instruction and
+t2f_lite.dataset.gaussian_heatmap, on instructions drawn with seeded generators from
+t2f_lite.language and on seeded heatmap centres.
+"""
+from __future__ import annotations
+
+import types
+
+import numpy as np
+
+from t2f_lite import dataset, language
+from t2f_lite.grading import Check, assert_close, assert_raises
+from t2f_lite.tasks import TASKS
+
+
+def _same_split(got, want: tuple[str, str], text: str) -> None:
+    if got is None:
+        raise AssertionError("split_instruction returned None: did it forget to `return` the pair?")
+    try:
+        got = tuple(got)
+    except TypeError:
+        raise AssertionError(f"split_instruction({text!r}) should return a (pick, place) pair of "
+                             f"strings, got {got!r}") from None
+    if got != want:
+        raise AssertionError(f"split_instruction({text!r}) is {got!r} but should be {want!r}")
+
+
+def _instructions(seed: int, n: int, wording: str) -> list[str]:
+    """n instructions of the five tasks' sub-tasks (plans and variants) in a wording."""
+    rng = np.random.default_rng(seed)
+    steps = [(t.garment, s) for t in TASKS.values() for s in t.steps + sum(t.variants, ())]
+    out = []
+    for _ in range(n):
+        g, s = steps[int(rng.integers(len(steps)))]
+        out.append(language.instruction(s.pick, s.place, g, wording, rng))
+    return out
+
+
+def split_matches_reference(s: types.ModuleType) -> None:
+    texts = [language.instruction("top_left", "bottom_right", "towel")]
+    texts += _instructions(1, 40, "seen") + _instructions(2, 20, "unseen")
+    for text in texts:
+        _same_split(s.split_instruction(text), language.split_instruction(text), text)
+
+
+def split_edge_cases(s: types.ModuleType) -> None:
+    texts = [
+        "Grab the left-hand sleeve and put it on the band",            # "and" inside words
+        "Grasp the left waistband of the trousers and place it to the right waistband",
+        "Take the sandy hand towel and move it to the Andes",
+        "GRASP THE TOP LEFT CORNER OF THE TOWEL AND PLACE IT TO THE CENTRE",  # capitals
+        "Grasp the collar of the shirt And put it on the bottom hem",
+        "Grasp the centre and place it to the top and then wait",       # the first "and" wins
+        "  Pick up the left leg of the pants   and   move it to the right leg  ",  # spaces
+        "Grasp the handle and, carefully, place it to the middle",       # punctuation after "and"
+    ]
+    for text in texts:
+        _same_split(s.split_instruction(text), language.split_instruction(text), text)
+
+
+def split_without_and_raises(s: types.ModuleType) -> None:
+    for text in ["Grasp the top left corner of the towel", "Grasp the left waistband of the trousers",
+                 "Put the hand towel on the band", "Fold the candle", "", "   "]:
+        assert_raises(ValueError, s.split_instruction, text, what=f"split_instruction({text!r})")
+
+
+def _check_heatmap(s: types.ModuleType, uv, size: int, sigma_px=None) -> None:
+    args = (np.array(uv, dtype=np.float64), size) if sigma_px is None else (np.array(uv, dtype=np.float64), size, sigma_px)
+    got = s.gaussian_heatmap(*args)
+    want = dataset.gaussian_heatmap(*args)
+    what = f"gaussian_heatmap(uv={tuple(float(x) for x in uv)}, size={size}" + \
+        ("" if sigma_px is None else f", sigma_px={sigma_px}") + ")"
+    if isinstance(got, np.ndarray) and got.dtype != np.float32:
+        raise AssertionError(f"{what} has dtype {got.dtype}; a heatmap is float32")
+    assert_close(got, want, atol=1e-6, rtol=1e-5, what=what)
+
+
+def heatmap_matches_reference_224(s: types.ModuleType) -> None:
+    rng = np.random.default_rng(3)
+    centres = [(111.5, 111.5), (112.0, 112.0), (40.0, 180.0)]          # centre, integer, off-centre
+    centres += [tuple(rng.uniform(0, 223, 2)) for _ in range(5)]         # fractional
+    for uv in centres:
+        _check_heatmap(s, uv, 224)
+
+
+def heatmap_scales_with_size(s: types.ModuleType) -> None:
+    rng = np.random.default_rng(4)
+    for size in (64, 112, 100, 448):
+        for uv in [((size - 1) / 2, (size - 1) / 2), tuple(rng.uniform(0, size - 1, 2))]:
+            _check_heatmap(s, uv, size)
+
+
+def heatmap_edges_and_given_sigma(s: types.ModuleType) -> None:
+    _check_heatmap(s, (0.0, 223.0), 224)          # a corner pixel: half the bump is off the image
+    _check_heatmap(s, (223.6, 0.25), 224)
+    _check_heatmap(s, (-2.0, 50.0), 224)           # just beyond the border: only the tail shows
+    _check_heatmap(s, (30.3, 70.8), 224, 2.0)
+    _check_heatmap(s, (30.3, 70.8), 112, 7.5)
+    h = s.gaussian_heatmap(np.array([17.0, 90.0]), 128)
+    if not isinstance(h, np.ndarray) or h.shape != (128, 128):
+        raise AssertionError(f"gaussian_heatmap(..., size=128) should be a (128, 128) array, got "
+                             f"{getattr(h, 'shape', type(h).__name__)}")
+    if abs(float(h[90, 17]) - 1.0) > 1e-6:
+        raise AssertionError(f"the peak at (u, v) = (17, 90) is h[90, 17] = {float(h[90, 17]):.6g}, "
+                             "should be 1 (is the row v and the column u?)")
+    for bad in ([np.nan, 3.0], [5.0, np.inf]):
+        assert_raises(ValueError, s.gaussian_heatmap, np.array(bad), 224,
+                      what=f"gaussian_heatmap(uv={bad})")
+
+
+CHECKS = [
+    Check("split_instruction matches the reference", 2.0, split_matches_reference),
+    Check("split_instruction edge cases (hand, AND, spaces)", 2.0, split_edge_cases),
+    Check("split_instruction without 'and' raises ValueError", 1.0, split_without_and_raises),
+    Check("gaussian_heatmap matches the reference at 224", 2.0, heatmap_matches_reference_224),
+    Check("gaussian_heatmap sigma scales with the size", 1.5, heatmap_scales_with_size),
+    Check("gaussian_heatmap edges, given sigma, bad centre", 1.5, heatmap_edges_and_given_sigma),
+]

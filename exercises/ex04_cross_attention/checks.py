@@ -1,0 +1,112 @@
+"""Checks of exercise 4 (bidirectional cross-attention, paper section III-C, eqs. 3-8), 10 points.
+
+The reference is the library's own t2f_lite.fusion, on seeded random float64 inputs; the student gets
+copies of the inputs.
+"""
+from __future__ import annotations
+
+import types
+
+import numpy as np
+import torch
+
+from t2f_lite import fusion
+from t2f_lite.grading import Check, assert_close
+
+D, DH = 8, 4
+
+
+def _weights(seed: int) -> dict:
+    g = torch.Generator().manual_seed(seed)
+    r = lambda *s: torch.randn(*s, generator=g, dtype=torch.float64) / 2  # noqa: E731
+    w = {k: r(DH, D) for k in ("o_q", "o_k", "o_v", "l_q", "l_k", "l_v")}
+    w.update(p=r(D, 2 * DH), p_bias=r(D), ln_w=1 + r(D), ln_b=r(D))
+    return w
+
+
+def _tokens(seed: int, b: int = 2, p: int = 6, t: int = 5, padded: bool = True):
+    g = torch.Generator().manual_seed(100 + seed)
+    f_o = torch.randn(b, p, D, generator=g, dtype=torch.float64)
+    f_l = torch.randn(b, t, D, generator=g, dtype=torch.float64)
+    mask = torch.ones(b, t, dtype=torch.bool)
+    if padded:
+        mask[0, 3:] = False
+        mask[1, 1:3] = False
+    return f_o, f_l, mask
+
+
+def _value(out, what: str) -> np.ndarray:
+    if out is None:
+        raise AssertionError(f"{what} is None: did the function forget to `return` its answer?")
+    if not isinstance(out, torch.Tensor):
+        raise AssertionError(f"{what} should be a torch.Tensor, got {type(out).__name__}")
+    return out.detach().double().numpy()
+
+
+def _pair(out, what: str):
+    if not isinstance(out, tuple) or len(out) != 2:
+        raise AssertionError(f"{what} should return a tuple (out, weights)")
+    return _value(out[0], what + " output"), _value(out[1], what + " weights")
+
+
+def attention_plain(s: types.ModuleType) -> None:
+    for seed in range(3):
+        g = torch.Generator().manual_seed(seed)
+        q, k, v = (torch.randn(2, 3 + seed, 4, generator=g, dtype=torch.float64) for _ in range(3))
+        want = fusion.attention(q, k, v)
+        got = _pair(s.attention(q.clone(), k.clone(), v.clone()), "attention")
+        assert_close(got[1], want[1].numpy(), atol=1e-9, what="attention weights softmax(QK^T/sqrt d)")
+        assert_close(got[0], want[0].numpy(), atol=1e-9, what="attention output (weights @ V)")
+
+
+def attention_masked(s: types.ModuleType) -> None:
+    g = torch.Generator().manual_seed(7)
+    q, k, v = (torch.randn(2, 3, 4, generator=g, dtype=torch.float64) for _ in range(3))
+    mask = torch.tensor([[True, False, True], [False, False, True]])
+    want = fusion.attention(q, k, v, mask)
+    got = _pair(s.attention(q.clone(), k.clone(), v.clone(), mask.clone()), "attention")
+    assert_close(got[1], want[1].numpy(), atol=1e-9,
+                 what="masked attention weights (a masked key must get weight 0)")
+    assert_close(got[0], want[0].numpy(), atol=1e-9, what="masked attention output")
+
+
+def branch_shape(s: types.ModuleType) -> None:
+    f_o, f_l, m = _tokens(0)
+    out = _value(s.cross_attention_branch(f_o.clone(), f_l.clone(), m.clone(), _weights(0)),
+                 "cross_attention_branch")
+    if out.shape != tuple(f_o.shape):
+        raise AssertionError(f"F_hat should have the shape of F_o {tuple(f_o.shape)} (B, P+1, D), "
+                             f"got {out.shape}")
+
+
+def branch_unpadded(s: types.ModuleType) -> None:
+    for seed in range(3):
+        f_o, f_l, m = _tokens(seed, padded=False)
+        w = _weights(seed)
+        want = fusion.bidirectional_cross_attention(f_o, f_l, m, w)
+        got = _value(s.cross_attention_branch(f_o.clone(), f_l.clone(), m.clone(),
+                                              {k: t.clone() for k, t in w.items()}),
+                     "cross_attention_branch")
+        assert_close(got, want.numpy(), atol=1e-8, what="F_hat with every language token valid "
+                                                         "(eqs. 3-8, S_text pooled)")
+
+
+def branch_padded(s: types.ModuleType) -> None:
+    for seed in range(3):
+        f_o, f_l, m = _tokens(seed, padded=True)
+        w = _weights(seed)
+        want = fusion.bidirectional_cross_attention(f_o, f_l, m, w)
+        got = _value(s.cross_attention_branch(f_o.clone(), f_l.clone(), m.clone(),
+                                              {k: t.clone() for k, t in w.items()}),
+                     "cross_attention_branch")
+        assert_close(got, want.numpy(), atol=1e-8,
+                     what="F_hat with masked language tokens (ignored by S_vis and by the pooling)")
+
+
+CHECKS = [
+    Check("attention: softmax(QK^T / sqrt d) V", 2.0, attention_plain),
+    Check("attention with a key mask", 2.0, attention_masked),
+    Check("F_hat has the shape of F_o", 1.0, branch_shape),
+    Check("eqs. 3-8, all tokens valid", 3.0, branch_unpadded),
+    Check("eqs. 3-8 with masked tokens", 2.0, branch_padded),
+]

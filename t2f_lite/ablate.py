@@ -1,0 +1,136 @@
+"""The ablations in miniature (paper section V-D, tables II and III).
+
+`python -m t2f_lite ablate [--minutes-per-run M] [--episodes K] [--out FILE.md] [--data DIR]
+[--backbone PATH] [--softmax-backbone PATH] [--seed S]`
+
+Every cell is a real run: train.run for M minutes of wall-clock time on this machine (same data,
+seed, batch and learning rate for every cell), then protocol.evaluate with K episodes per task and
+condition. The cells:
+- table III (PEFT on the frozen SigLIP-lite, cross-attention fusion): none / LoRA / IA3 / DoRA / full
+  fine-tuning;
+- table II (backbone x fusion, DoRA): sigmoid-pretrained + cross-attention (shared with the DoRA
+  row), sigmoid-pretrained + transformer fusion, softmax (CLIP) pretrained + cross-attention, random
+  frozen encoder + cross-attention. The softmax backbone is pretrained here for M minutes unless
+  --softmax-backbone is given.
+The "Avg" column is the mean step success rate over the 15 (task, condition) cells, as in the paper.
+The numbers are what the runs gave under the stated budget: nothing is tuned per cell, and with a
+budget of minutes the differences between cells are of the order of the run-to-run noise.
+"""
+from __future__ import annotations
+
+import argparse
+import json
+import time
+from pathlib import Path
+
+import numpy as np
+
+from .io import write_text
+from .tasks import TASK_NAMES
+
+CONDITIONS = ("SI", "UI", "UT")
+
+
+def _avg15(table: dict) -> float:
+    return float(np.mean([table[c][t]["sr"] for c in CONDITIONS for t in TASK_NAMES]))
+
+
+def _row(table: dict) -> str:
+    cells = [f"{table[c][t]['sr']:.1f}" for t in TASK_NAMES for c in CONDITIONS]
+    return " | ".join(cells) + f" | {_avg15(table):.2f}"
+
+
+def _header(lead: list[str]) -> str:
+    cols = lead + [f"{t} {c}" for t in TASK_NAMES for c in CONDITIONS] + ["Avg"]
+    return "| " + " | ".join(cols) + " |\n|" + "---|" * len(cols)
+
+
+def markdown(results: dict, minutes: float, episodes: int, seed: int, n_demos: int) -> str:
+    """Tables II and III from {cell name: evaluation table}."""
+    lines = ["# Ablations in miniature (tables II and III)", "",
+             f"Each cell: `train.run` for {minutes:g} min wall-clock on this machine (seed {seed}, "
+             f"{n_demos} training demonstrations, batch 16, Adam lr 1e-3), then `protocol.evaluate` "
+             f"with {episodes} episodes per task and condition; step success rate (%) per task and "
+             "condition, Avg = mean of the 15 cells. Real runs, untuned; small budgets make the "
+             "differences noisy.", "",
+             "## Table II: backbone and fusion (DoRA)", "", _header(["Backbone", "Fusion"])]
+    for key, (bb, fu) in {"dora": ("SigLIP-lite (sigmoid)", "Cross-Attn"),
+                          "transformer": ("SigLIP-lite (sigmoid)", "Transformer"),
+                          "softmax": ("CLIP-lite (softmax)", "Cross-Attn"),
+                          "random": ("random frozen", "Cross-Attn")}.items():
+        if key in results:
+            lines.append(f"| {bb} | {fu} | " + _row(results[key]["table"]) + " |")
+    lines += ["", "## Table III: parameter-efficient tuning (sigmoid backbone, cross-attention)", "",
+              _header(["PEFT", "trainable %"])]
+    for key, name in (("none", "none (frozen)"), ("lora", "LoRA"), ("ia3", "IA3"), ("dora", "DoRA"),
+                      ("full", "full fine-tuning")):
+        if key in results:
+            lines.append(f"| {name} | {results[key]['trainable_pct']:.2f} | "
+                         + _row(results[key]["table"]) + " |")
+    lines += ["", "Training steps reached in the budget: "
+              + ", ".join(f"{k} {v['steps']}" for k, v in results.items()), ""]
+    return "\n".join(lines)
+
+
+def cli(argv: list[str]) -> int:
+    """`python -m t2f_lite ablate`: see the module docstring."""
+    from . import pretrain, train
+    from .model import model_policy, trainable_fraction
+    from .protocol import evaluate
+
+    ap = argparse.ArgumentParser(prog="python -m t2f_lite ablate", description=__doc__.split("\n")[0])
+    ap.add_argument("--minutes-per-run", type=float, default=3.0)
+    ap.add_argument("--episodes", type=int, default=5)
+    ap.add_argument("--out", default="runs/ablations.md")
+    ap.add_argument("--data", default=None, help="training demonstrations (made if absent)")
+    ap.add_argument("--n", type=int, default=4000)
+    ap.add_argument("--max-demos", type=int, default=None)
+    ap.add_argument("--backbone", default="runs/siglip_lite.pt", help="sigmoid-pretrained SigLIP-lite")
+    ap.add_argument("--softmax-backbone", default=None, help="softmax-pretrained encoder (else made here)")
+    ap.add_argument("--seed", type=int, default=0)
+    ap.add_argument("--workdir", default="runs/ablate")
+    ap.add_argument("--threads", type=int, default=2, help="torch threads (1 is faster on a busy machine)")
+    ap.add_argument("--cells", nargs="*", default=["none", "lora", "ia3", "dora", "full", "transformer",
+                                                   "softmax", "random"])
+    a = ap.parse_args(argv)
+    work = Path(a.workdir)
+    work.mkdir(parents=True, exist_ok=True)
+    root = train.ensure_demos(a.data, a.n, a.seed)
+    demos = train.load_demos(root, a.max_demos)
+    if not Path(a.backbone).is_file():
+        print(f"error: no sigmoid backbone at {a.backbone}; run `python -m t2f_lite pretrain` first")
+        return 2
+    enc_cfg, sig = pretrain.load_backbone(a.backbone)
+    backbones = {"sigmoid": sig, "random": None}
+    if "softmax" in a.cells:
+        path = a.softmax_backbone or str(work / "siglip_softmax.pt")
+        if not Path(path).is_file() or a.softmax_backbone is None:
+            pretrain.run(demos, path, minutes=a.minutes_per_run, seed=a.seed, loss="softmax", batch=16,
+                         threads=a.threads)
+        backbones["softmax"] = pretrain.load_backbone(path)[1]
+    cells = {"none": ("none", "cross", "sigmoid"), "lora": ("lora", "cross", "sigmoid"),
+             "ia3": ("ia3", "cross", "sigmoid"), "dora": ("dora", "cross", "sigmoid"),
+             "full": ("full", "cross", "sigmoid"), "transformer": ("dora", "transformer", "sigmoid"),
+             "softmax": ("dora", "cross", "softmax"), "random": ("dora", "cross", "random")}
+    results_path = work / "results.json"
+    results = json.loads(results_path.read_text()) if results_path.is_file() else {}
+    for key in a.cells:
+        if key in results:
+            continue
+        peft, fusion, bb = cells[key]
+        t0 = time.perf_counter()
+        model = train.run(demos, work / f"{key}.pt", {"peft": peft, "fusion": fusion, "encoder": enc_cfg},
+                          backbones[bb], minutes=a.minutes_per_run, seed=a.seed, progress=True, threads=a.threads,
+                          meta={"command": f"ablate cell {key}"})
+        table = evaluate(model_policy(model), episodes=a.episodes, seed=a.seed, progress=True)
+        results[key] = {"table": table, "steps": model.meta["steps"],
+                        "trainable_pct": trainable_fraction(model),
+                        "seconds": round(time.perf_counter() - t0, 1)}
+        from .io import write_json
+        write_json(results_path, results)
+        print(f"{key}: SI {table['SI']['avg']['sr']:.1f} UI {table['UI']['avg']['sr']:.1f} "
+              f"UT {table['UT']['avg']['sr']:.1f} ({model.meta['steps']} steps)")
+    text = markdown(results, a.minutes_per_run, a.episodes, a.seed, len(demos["rgb"]))
+    write_text(a.out, text)
+    print(text)
+    return 0

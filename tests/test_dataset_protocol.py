@@ -1,0 +1,112 @@
+"""Demonstrations on disk and the evaluation protocol (issue 3)."""
+import json
+
+import numpy as np
+import pytest
+
+from t2f_lite import language as L
+from t2f_lite.camera import unproject
+from t2f_lite.dataset import DemoDataset, gaussian_heatmap, generate, load_shard, make_shard
+from t2f_lite.protocol import evaluate, oracle_policy, random_policy, stateful
+from t2f_lite.tasks import TASKS, unseen_combinations
+
+
+def test_gaussian_heatmap():
+    h = gaussian_heatmap((100.0, 50.0))
+    assert h.shape == (224, 224) and h.dtype == np.float32
+    assert h.max() == pytest.approx(1.0) and np.unravel_index(h.argmax(), h.shape) == (50, 100)
+    assert h[50, 105] == pytest.approx(np.exp(-0.5), rel=1e-5)  # sigma 5 px at 224
+    assert gaussian_heatmap((56.0, 56.0), size=112)[56, 58] == pytest.approx(np.exp(-0.5 * (2 / 2.5) ** 2), rel=1e-5)
+    with pytest.raises(ValueError):
+        gaussian_heatmap((np.nan, 1.0))
+
+
+def test_generate_and_load(tmp_path):
+    generate(tmp_path, 70, seed=1, workers=1, progress=False)
+    index = json.loads((tmp_path / "index.json").read_text())
+    assert index["n"] == 70 and len(index["shards"]) == 2
+    assert not list(tmp_path.glob(".*"))  # no temporary files left
+    ds = DemoDataset(tmp_path)
+    item = ds[69]
+    assert item["rgb"].shape == (224, 224, 3) and item["heat_pick"].shape == (224, 224)
+    # pixels are consistent with K and the pose: unprojecting with the depth lands on the cloth
+    u, v = np.round(item["pick"]).astype(int)
+    assert item["depth"][v, u] < 1.0
+    # same seed, same data
+    other = tmp_path / "again"
+    generate(other, 70, seed=1, workers=2, progress=False)
+    again = DemoDataset(other)
+    assert np.array_equal(again[33]["rgb"], ds[33]["rgb"]) and again.demos == ds.demos
+
+
+def test_damaged_shard_is_named(tmp_path):
+    generate(tmp_path, 5, seed=0, workers=1, progress=False)
+    shard = tmp_path / "shard_00000.npz"
+    shard.write_bytes(shard.read_bytes()[:500])
+    with pytest.raises(ValueError, match="damaged shard .*shard_00000.npz"):
+        DemoDataset(tmp_path)[0]
+    (tmp_path / "index.json").write_text("{not json")
+    with pytest.raises(ValueError, match="damaged index"):
+        DemoDataset(tmp_path)
+    with pytest.raises(FileNotFoundError, match="python -m t2f_lite dataset"):
+        DemoDataset(tmp_path / "nothing")
+
+
+def test_training_demos_hold_no_unseen_combination_or_wording():
+    held_out = unseen_combinations()
+    demos = make_shard("train", 0, 0, 120)
+    unseen_words = set(L.words(" ".join(L.UNSEEN_TEMPLATES))) - set(L.seen_lexicon())
+    for d in demos:
+        assert (d["garment"], d["sub"].pick, d["sub"].place) not in held_out
+        assert not set(L.words(d["instruction"])) & unseen_words
+    assert {d["task"] for d in demos} == set(TASKS)
+
+
+def test_test_conditions():
+    ut = make_shard("UT", 0, 0, 10)
+    assert all(d["sub"].unseen for d in ut)
+    ui = make_shard("UI", 0, 0, 10)
+    assert all(not d["sub"].unseen for d in ui)
+    for d in ui:
+        assert any(d["instruction"].startswith(t.split("{")[0]) for t in L.UNSEEN_TEMPLATES)
+    train_seeds = {d["seed"] for d in make_shard("train", 0, 0, 30)}
+    assert max(train_seeds) < min(d["seed"] for d in ui)
+
+
+def test_demo_pixels_unproject_to_the_expert_points():
+    d = make_shard("SI", 2, 0, 1)[0]
+    size = d["depth"].shape[0]
+    for key in ("pick", "place"):
+        u, v = np.round(d[key]).astype(int)
+        p = unproject(d[key][None], np.array([d["depth"][v, u]]), size)[0]
+        assert abs(p[2]) < 0.03  # on the table or the cloth
+
+
+def test_protocol_oracle_is_perfect_and_random_is_the_floor():
+    oracle = evaluate(stateful(oracle_policy), episodes=2, tasks=("DTF", "TF"))
+    for c in ("SI", "UI", "UT"):
+        assert oracle[c]["avg"]["sr"] == 100.0 and oracle[c]["avg"]["episode_sr"] == 100.0
+        assert oracle[c]["DTF"]["mpd"] < 1e-3
+    rand = evaluate(random_policy(0), episodes=2, tasks=("DTF", "TF"))
+    assert rand["SI"]["avg"]["sr"] < 15.0
+
+
+def test_protocol_counts_only_policy_steps():
+    calls = []
+
+    def policy(rgb, depth, instruction):
+        calls.append(instruction)
+        return (0.0, 0.0), (0.0, 0.0)
+
+    evaluate(policy, episodes=1, conditions=("UT",), tasks=("FCIF",))
+    assert len(calls) == 1 and "bottom right" in calls[0] or "lower right" in calls[0]
+    calls.clear()
+    evaluate(policy, episodes=1, conditions=("SI",), tasks=("FCIF",))
+    assert len(calls) == 3
+
+
+def test_protocol_bad_policy_output():
+    with pytest.raises(ValueError, match="finite"):
+        evaluate(lambda r, d, i: ((np.nan, 0.0), (0.0, 0.0)), episodes=1, tasks=("DSF",))
+    with pytest.raises(ValueError, match="condition"):
+        evaluate(random_policy(), conditions=("XX",))

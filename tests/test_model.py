@@ -1,0 +1,114 @@
+"""The assembled perception module: predict, checkpoints, determinism, the DoRA parameter budget."""
+from __future__ import annotations
+
+import numpy as np
+import pytest
+import torch
+
+from t2f_lite import model as M
+from t2f_lite import train
+from t2f_lite.dataset import make_shard
+from t2f_lite.peft import DoRALinear, trainable_parameters
+
+TINY_ENC = dict(image_size=64, patch=16, dim=16, vision_layers=1, text_layers=1, heads=2,
+                mlp_ratio=2.0, embed_dim=8, max_len=32)
+TINY = {"encoder": TINY_ENC, "d_h": 4, "channels": 4}
+
+
+@pytest.fixture(scope="module")
+def demos():
+    rows = make_shard("train", 0, 0, 8, size=64)
+    return {"rgb": np.stack([d["rgb"] for d in rows]), "depth": np.stack([d["depth"] for d in rows]),
+            "pick": np.stack([d["pick"] for d in rows]).astype(np.float32),
+            "place": np.stack([d["place"] for d in rows]).astype(np.float32),
+            "garment": [d["garment"] for d in rows], "pick_part": [d["sub"].pick for d in rows],
+            "place_part": [d["sub"].place for d in rows],
+            "instruction": [d["instruction"] for d in rows]}
+
+
+def test_default_model_dora_budget():
+    m = M.build_model()
+    t, n = trainable_parameters(m)
+    assert 100.0 * t / n <= 5.0, (t, n)
+    doras = [mod for mod in m.encoder.modules() if isinstance(mod, DoRALinear)]
+    cfg = m.config["encoder"]
+    assert len(doras) == 2 * (cfg["vision_layers"] + cfg["text_layers"])     # q and v of every layer
+    assert all(not p.requires_grad for d in doras for p in d.base.parameters())
+
+
+def test_segment_masks_split_at_and():
+    m = M.build_model(TINY)
+    from t2f_lite.encoder import tokenize_batch
+
+    ids = tokenize_batch(["Grasp the left leg of the trousers and place it on the right leg"], m.vocab, 32)
+    pick, place = M.segment_masks(ids, m.and_id)
+    words = [m.vocab[i] for i in ids[0].tolist()]
+    assert [w for w, k in zip(words, pick[0].tolist()) if k] == ["grasp", "the", "left", "leg", "of",
+                                                                   "the", "trousers"]
+    assert [w for w, k in zip(words, place[0].tolist()) if k] == ["place", "it", "on", "the", "right", "leg"]
+
+
+def test_predict_outputs_and_bad_inputs(demos):
+    m = M.build_model(TINY).eval()
+    rgb, depth, text = demos["rgb"][0], demos["depth"][0], demos["instruction"][0]
+    out = M.predict(m, rgb, depth, text)
+    assert out["heat_pick"].shape == out["heat_place"].shape == (64, 64)
+    assert 0 <= out["pick"][0] < 64 and 0 <= out["place"][1] < 64
+    assert np.isclose(out["heat_pick"].max(), out["heat_pick"][int(out["pick"][1]), int(out["pick"][0])])
+    with pytest.raises(ValueError, match="uint8"):
+        M.predict(m, rgb.astype(np.float32), depth, text)
+    with pytest.raises(ValueError, match=r"\(64, 64, 3\)"):
+        M.predict(m, rgb[:32], depth, text)
+    with pytest.raises(ValueError, match="depth"):
+        M.predict(m, rgb, depth[:, :10], text)
+    with pytest.raises(ValueError, match="NaN"):
+        M.predict(m, rgb, np.full_like(depth, np.nan), text)
+    with pytest.raises(ValueError, match="'and'"):
+        M.predict(m, rgb, depth, "Grasp the top left corner of the towel")
+    pol = M.model_policy(m)
+    pick, place = pol(rgb, depth, text)
+    assert pick == out["pick"] and place == out["place"]
+
+
+def test_checkpoint_roundtrip_and_damaged_file(tmp_path, demos):
+    m = M.build_model(TINY).eval()
+    path = M.save_model(m, tmp_path / "p.pt", {"note": "test"})
+    m2 = M.load_model(path)
+    assert m2.meta == {"note": "test"} and m2.config == m.config
+    a = M.predict(m, demos["rgb"][1], demos["depth"][1], demos["instruction"][1])
+    b = M.predict(m2, demos["rgb"][1], demos["depth"][1], demos["instruction"][1])
+    assert np.allclose(a["heat_place"], b["heat_place"])
+    bad = tmp_path / "bad.pt"
+    bad.write_bytes(path.read_bytes()[:1000])
+    with pytest.raises(ValueError, match="damaged"):
+        M.load_model(bad)
+    with pytest.raises(FileNotFoundError):
+        M.load_model(tmp_path / "missing.pt")
+    torch.save({"format": "something else"}, tmp_path / "other.pt")
+    with pytest.raises(ValueError, match="not a t2f_lite perception checkpoint"):
+        M.load_model(tmp_path / "other.pt")
+
+
+def test_tiny_training_is_deterministic_and_resumes(tmp_path, demos):
+    a = train.run(demos, tmp_path / "a.pt", TINY, steps=4, batch=4, progress=False)
+    b = train.run(demos, tmp_path / "b.pt", TINY, steps=4, batch=4, progress=False)
+    c = train.run(demos, tmp_path / "c.pt", TINY, steps=2, batch=4, progress=False)
+    c = train.run(demos, tmp_path / "c.pt", TINY, steps=4, batch=4, progress=False)   # resumed
+    sa, sb, sc = a.state_dict(), b.state_dict(), c.state_dict()
+    changed = False
+    for k in sa:
+        assert torch.equal(sa[k], sb[k]), k
+        assert torch.allclose(sa[k], sc[k], atol=1e-4), k     # resumed: equal up to rounding
+    init = M.build_model(TINY).state_dict()
+    changed = any(not torch.equal(sa[k], init[k]) for k in sa)
+    assert changed                                         # training moved the trainable weights
+    assert a.meta["steps"] == 4
+
+
+def test_shipped_checkpoint_loads_if_present():
+    if not M.SHIPPED.is_file():
+        pytest.skip("no shipped checkpoint yet")
+    m = M.load_model()
+    assert M.SHIPPED.stat().st_size <= 10 * 1024 * 1024
+    t, n = trainable_parameters(m)
+    assert 100.0 * t / n <= 5.0
