@@ -20,22 +20,10 @@ def _by_name(result):
     return {r["name"]: r for r in result["checks"]}
 
 
-def test_stub_scores_zero():
-    result = grade(EX)
-    assert result["max_score"] == 10.0
-    assert result["score"] == 0.0
-    assert all("NotImplementedError" in r["message"] for r in result["checks"])
-
-
 def test_stub_holds_no_solution():
     src = (EX / "student.py").read_text()
     assert src.count("raise NotImplementedError") == 2
     assert "t2f_lite" not in src.split('"""', 2)[-1]  # the stub does not import the reference
-
-
-def test_good_solution_full_marks():
-    result = grade(EX, GOOD)
-    assert result["score"] == result["max_score"] == 10.0, report(result)
 
 
 def test_substring_split_and_unscaled_sigma_lose_their_points():

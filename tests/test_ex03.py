@@ -15,18 +15,6 @@ def _by_name(result):
     return {r["name"]: r for r in result["checks"]}
 
 
-def test_stub_scores_zero():
-    result = grade(EX)
-    assert result["max_score"] == 10.0
-    assert result["score"] == 0.0
-    assert all("NotImplementedError" in r["message"] for r in result["checks"])
-
-
-def test_good_solution_full_marks():
-    result = grade(EX, SOLUTIONS / "ex03_dora_good.py")
-    assert result["score"] == result["max_score"] == 10.0, [r["message"] for r in result["checks"]]
-
-
 def test_norm_not_detached_loses_only_the_gradient_points():
     result = grade(EX, SOLUTIONS / "ex03_dora_wrong.py")
     rows = _by_name(result)

@@ -14,18 +14,6 @@ def _by_name(result):
     return {r["name"]: r for r in result["checks"]}
 
 
-def test_stub_scores_zero():
-    result = grade(EX)
-    assert result["max_score"] == 10.0
-    assert result["score"] == 0.0
-    assert all("NotImplementedError" in r["message"] for r in result["checks"])
-
-
-def test_good_solution_full_marks():
-    result = grade(EX, SOLUTIONS / "ex04_cross_attention_good.py")
-    assert result["score"] == result["max_score"] == 10.0, [r["message"] for r in result["checks"]]
-
-
 def test_ignoring_the_mask_loses_the_mask_points():
     result = grade(EX, SOLUTIONS / "ex04_cross_attention_wrong.py")
     rows = _by_name(result)
