@@ -2,18 +2,20 @@
 
 Two identical CUN decoders (Convolutional Upsampling Networks), one per branch, map the fused visual
 tokens F_hat (B, P+1, D) to logits (B, H, W): the t_o row is dropped, the P tokens are reshaped to
-their g x g patch grid (B, D, g, g), and stacked 1x1 convolutions alternate with upsampling:
+their g x g patch grid (B, D, g, g), and stacked 1x1 convolutions alternate with bilinear upsampling:
 
-    1x1 conv D -> C, GELU          at g x g (14 x 14)
-    1x1 conv C -> C * 4 * 4, then depth-to-space x 4      -> 4g x 4g (56 x 56)
-    1x1 conv C -> C, GELU, 1x1 conv C -> 1                  logits at 56 x 56
-    bilinear upsampling x 4                                  -> H x W (224 x 224)
+    1x1 conv D -> C, GELU                              at g x g (14 x 14)
+    bilinear upsampling x 4, concatenate the detail map -> 4g x 4g (56 x 56), C + C_d channels
+    1x1 conv -> C, GELU, 1x1 conv C -> C, GELU, 1x1 conv C -> 1     logits at 56 x 56
+    bilinear upsampling x 4                            -> H x W (224 x 224)
 
-Stated choice: the first x4 upsampling is a learned sub-pixel step (a 1x1 convolution whose outputs
-are rearranged into a 4 x 4 block of sub-positions per patch, "pixel shuffle") rather than bilinear,
-because a bilinear interpolation of a 14 x 14 map has its maximum at a grid node: the argmax could
-then only land on a patch centre, 16 px = 6.4 cm apart, far coarser than the 1.25 cm success radius.
-Every layer is still a 1x1 convolution; the last upsampling is bilinear, as in the paper.
+Stated choice (not in the paper): a shallow detail map (DetailStem, shared by both decoders) is
+concatenated before the 56 x 56 convolutions. A bilinear interpolation of a 14 x 14 map peaks at a
+grid node, 16 px = 6.4 cm apart, far coarser than the 1.25 cm success radius; the paper's SigLIP2
+sees 384 px images through a large model, ours sees 16-px patches through a tiny one. The detail map
+comes from two small convolutions on the RGB-D input at stride 4 (receptive field 12 px: edges and
+corners of the cloth), so the 1x1 decoder combines "which part" (fused tokens) with "exactly where"
+(local appearance). Every decoder layer is still a 1x1 convolution with bilinear upsampling.
 
 Eqs. 9-10: Q = sigmoid(phi(F_hat)) (H, W); eqs. 11-12: a = argmax Q (returned as (u, v) pixels,
 u = column, v = row). Eq. 14: L = BCE(Q_pick, Q_pick^gt) + BCE(Q_place, Q_place^gt) against the
@@ -28,27 +30,46 @@ import torch.nn.functional as F
 from torch import nn
 
 
-class CUNDecoder(nn.Module):
-    """phi of eqs. 9-10: fused tokens (B, P+1, D) -> logits (B, H, W). See the module docstring."""
+class DetailStem(nn.Module):
+    """Local appearance at 4-px resolution: x (B, 4, H, W) -> (B, C_d, H/4, W/4).
 
-    def __init__(self, dim: int, grid: int, image_size: int, channels: int = 16, shuffle: int = 4) -> None:
+    A 4x4 stride-4 convolution then a 3x3 convolution (receptive field 12 px), GELU after each.
+    """
+
+    def __init__(self, in_channels: int = 4, channels: int = 16) -> None:
         super().__init__()
-        self.grid, self.image_size, self.shuffle = grid, image_size, shuffle
+        self.channels = channels
+        self.patch = nn.Conv2d(in_channels, channels, 4, stride=4)
+        self.local = nn.Conv2d(channels, channels, 3, padding=1)
+
+    def forward(self, x: torch.Tensor) -> torch.Tensor:
+        return F.gelu(self.local(F.gelu(self.patch(x))))
+
+
+class CUNDecoder(nn.Module):
+    """phi of eqs. 9-10: fused tokens (B, P+1, D) and the detail map (B, C_d, 4g, 4g) -> logits
+    (B, H, W). See the module docstring."""
+
+    def __init__(self, dim: int, grid: int, image_size: int, channels: int = 16,
+                 detail_channels: int = 16) -> None:
+        super().__init__()
+        self.grid, self.image_size = grid, image_size
         self.c = channels
         self.conv1 = nn.Conv2d(dim, channels, 1)
-        self.conv2 = nn.Conv2d(channels, channels * shuffle * shuffle, 1)
+        self.conv2 = nn.Conv2d(channels + detail_channels, channels, 1)
         self.conv3 = nn.Conv2d(channels, channels, 1)
         self.conv4 = nn.Conv2d(channels, 1, 1)
 
-    def forward(self, f_hat: torch.Tensor) -> torch.Tensor:
+    def forward(self, f_hat: torch.Tensor, detail: torch.Tensor) -> torch.Tensor:
         b, n, d = f_hat.shape
         if n != self.grid * self.grid + 1:
             raise ValueError(f"CUNDecoder: expected {self.grid * self.grid + 1} tokens (t_o + patches), "
                              f"got {n}")
         x = f_hat[:, 1:].transpose(1, 2).reshape(b, d, self.grid, self.grid)   # (B, D, g, g)
         x = F.gelu(self.conv1(x))
-        x = F.pixel_shuffle(self.conv2(x), self.shuffle)                        # (B, C, 4g, 4g)
-        x = self.conv4(F.gelu(self.conv3(F.gelu(x))))                           # (B, 1, 4g, 4g)
+        x = F.interpolate(x, size=detail.shape[-2:], mode="bilinear", align_corners=False)
+        x = F.gelu(self.conv2(torch.cat([x, detail], 1)))                       # (B, C, 4g, 4g)
+        x = self.conv4(F.gelu(self.conv3(x)))                                   # (B, 1, 4g, 4g)
         x = F.interpolate(x, size=(self.image_size, self.image_size), mode="bilinear",
                           align_corners=False)
         return x[:, 0]                                                          # (B, H, W)

@@ -18,7 +18,7 @@ import torch
 from torch import nn
 
 from . import language as L
-from .decoder import CUNDecoder, argmax_pixel
+from .decoder import CUNDecoder, DetailStem, argmax_pixel
 from .encoder import EncoderConfig, SigLIPLite, batch_rgbd, tokenize_batch
 from .fusion import Fusion
 from .io import load_torch, save_torch
@@ -43,7 +43,7 @@ def segment_masks(ids: torch.Tensor, and_id: int) -> tuple[torch.Tensor, torch.T
 
 
 class PerceptionModel(nn.Module):
-    """encoder (SigLIPLite), fusion (Fusion), decoders pick / place (CUNDecoder).
+    """encoder (SigLIPLite), fusion (Fusion), detail stem and decoders pick / place (CUNDecoder).
 
     forward(x (B, 4, H, W), ids (B, T)) -> (logit_pick (B, H, W), logit_place (B, H, W)).
     """
@@ -59,8 +59,11 @@ class PerceptionModel(nn.Module):
                              f"language.py ({len(self.vocab)} words)")
         self.and_id = self.vocab.index(L.AND)
         self.fusion = Fusion(enc.dim, config["d_h"], config["fusion"])
-        self.pick_decoder = CUNDecoder(enc.dim, self.encoder.grid, enc.image_size, config["channels"])
-        self.place_decoder = CUNDecoder(enc.dim, self.encoder.grid, enc.image_size, config["channels"])
+        self.detail = DetailStem(4, config["channels"])
+        self.pick_decoder = CUNDecoder(enc.dim, self.encoder.grid, enc.image_size, config["channels"],
+                                       config["channels"])
+        self.place_decoder = CUNDecoder(enc.dim, self.encoder.grid, enc.image_size, config["channels"],
+                                        config["channels"])
 
     def features(self, x: torch.Tensor, ids: torch.Tensor, return_weights: bool = False):
         f_l, f_o = self.encoder(x, ids)                                     # eq. 1
@@ -69,7 +72,8 @@ class PerceptionModel(nn.Module):
 
     def forward(self, x: torch.Tensor, ids: torch.Tensor):
         f_pick, f_place = self.features(x, ids)
-        return self.pick_decoder(f_pick), self.place_decoder(f_place)
+        detail = self.detail(x)
+        return self.pick_decoder(f_pick, detail), self.place_decoder(f_place, detail)
 
 
 def build_model(config: dict | None = None, backbone: dict | None = None, seed: int = 0) -> PerceptionModel:

@@ -3,10 +3,11 @@ from __future__ import annotations
 
 import math
 
+import pytest
 import torch
 import torch.nn.functional as F
 
-from t2f_lite.decoder import CUNDecoder, argmax_pixel, heatmap_loss
+from t2f_lite.decoder import CUNDecoder, DetailStem, argmax_pixel, heatmap_loss
 from t2f_lite.fusion import CrossAttentionBranch, Fusion, attention, bidirectional_cross_attention
 
 
@@ -69,9 +70,14 @@ def test_transformer_fusion_shapes():
 
 def test_cun_decoder_and_argmax():
     torch.manual_seed(0)
-    dec = CUNDecoder(dim=8, grid=4, image_size=64, channels=4)
-    logits = dec(torch.randn(3, 17, 8))
+    dec = CUNDecoder(dim=8, grid=4, image_size=64, channels=4, detail_channels=5)
+    stem = DetailStem(4, 5)
+    detail = stem(torch.randn(3, 4, 64, 64))
+    assert detail.shape == (3, 5, 16, 16)
+    logits = dec(torch.randn(3, 17, 8), detail)
     assert logits.shape == (3, 64, 64)
+    with pytest.raises(ValueError, match="expected 17 tokens"):
+        dec(torch.randn(3, 10, 8), detail)
     heat = torch.zeros(2, 64, 64)
     heat[0, 10, 50] = 1.0                          # row 10, column 50
     heat[1, 63, 0] = 1.0

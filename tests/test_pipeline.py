@@ -1,0 +1,132 @@
+"""Algorithm 1 end to end (pipeline.run), the episode folder, the demo command line and the errors.
+
+The oracle stand-in (policy='oracle') runs the full chain -- render, segment, pixels, pixel to 3D,
+UR5 IK trajectory, the cloth following the tool path -- with a perception module that cannot be
+wrong, so a failure here is a plumbing failure. One run uses the shipped checkpoint when it exists.
+"""
+from __future__ import annotations
+
+import json
+import shutil
+
+import numpy as np
+import pytest
+
+from t2f_lite import pipeline as P
+from t2f_lite.model import SHIPPED
+from t2f_lite.planner import PlanError
+from t2f_lite.robot import UnreachableError
+
+GARMENT_COMMANDS = {"towel": "Fold the towel in half twice", "tshirt": "Fold the T-shirt",
+                    "trousers": "Fold the trousers"}
+
+
+@pytest.fixture(scope="module")
+def episodes():
+    return {g: P.run(c, seed=3, policy="oracle") for g, c in GARMENT_COMMANDS.items()}
+
+
+@pytest.mark.parametrize("garment", list(GARMENT_COMMANDS))
+def test_run_end_to_end_on_each_garment(episodes, garment):
+    ep = episodes[garment]
+    assert ep.transcript == GARMENT_COMMANDS[garment] and ep.garment == garment and ep.task is not None
+    assert len(ep.steps) == len(ep.plan) >= 2
+    for s in ep.steps:
+        h, w = s["rgb"].shape[:2]
+        assert s["rgb"].dtype == np.uint8 and s["depth"].shape == (h, w) and s["mask"].shape == (h, w)
+        assert s["mask"].sum() > 100 and s["box"] is not None
+        assert s["pick_world"].shape == (3,) and s["place_base"].shape == (3,)
+        tr = s["trajectory"]
+        assert tr.q.shape[1] == 6 and np.isfinite(tr.q).all()
+        # the tool grasps where pixel to 3D put the pick point
+        closed = np.flatnonzero(tr.gripper > 0.5)
+        assert np.linalg.norm(tr.tool_world[closed[0]] - s["pick_world"]) < 2e-3
+        assert s["result"]["mode"] == "fold" and s["frames"]
+    # the oracle through the whole chain reproduces the oracle's run
+    assert ep.success is True and ep.metrics["final_mpd_m"] < 1e-3
+    assert [m["success"] for m in ep.metrics["steps"]] == [True] * len(ep.steps)
+
+
+def test_same_seed_same_episode(episodes):
+    again = P.run(GARMENT_COMMANDS["towel"], seed=3, policy="oracle")
+    assert np.array_equal(again.final.pos, episodes["towel"].final.pos)
+    assert not np.array_equal(P.run(GARMENT_COMMANDS["towel"], seed=4, policy="oracle").initial.pos,
+                              again.initial.pos)
+
+
+def test_without_robot_the_simulator_arc_is_used():
+    ep = P.run("Fold the trousers", seed=1, policy="oracle", robot=False)
+    assert all(s["trajectory"] is None for s in ep.steps) and ep.success
+
+
+def test_write_episode_files_exist_and_are_not_empty(episodes, tmp_path):
+    files = P.write_episode(episodes["tshirt"], tmp_path / "ep")
+    names = {p.split("/")[-1] for p in files.values()}
+    assert {"strip.png", "fold.mp4", "robot.html", "episode.json", "step_1.urscript"} <= names
+    for p in files.values():
+        assert (tmp_path / "ep" / p.split("/")[-1]).stat().st_size > 0
+    rec = json.loads((tmp_path / "ep" / "episode.json").read_text())
+    assert rec["transcript"] == "Fold the T-shirt" and rec["success"] is True
+    assert len(rec["steps"]) == 3 and len(rec["steps"][0]["trajectory"]["q_rad"][0]) == 6
+    assert "movej(" in (tmp_path / "ep" / "step_1.urscript").read_text()
+    assert not list((tmp_path / "ep").glob(".*"))  # no temporary files left behind
+
+
+def test_unknown_command_is_a_plan_error():
+    with pytest.raises(PlanError, match="cannot fold a jacket"):
+        P.run("Fold the jacket", policy="oracle")
+
+
+def test_missing_audio_is_a_clear_error(tmp_path):
+    with pytest.raises(FileNotFoundError, match="audio file not found"):
+        P.run(str(tmp_path / "missing.wav"), policy="oracle")
+
+
+def test_bad_arguments_are_refused():
+    with pytest.raises(ValueError, match="seed"):
+        P.run("Fold the T-shirt", seed=-1, policy="oracle")
+    with pytest.raises(ValueError, match="folds a tshirt"):
+        P.run("Fold the T-shirt", garment="towel", policy="oracle")
+    with pytest.raises(ValueError, match="policy must be"):
+        P.run("Fold the T-shirt", policy="random")
+
+
+def test_unreachable_point_is_a_clear_error():
+    def corners(rgb, depth, instruction):  # the far image corners: beyond the UR5's reach
+        return (0.0, 0.0), (223.0, 223.0)
+
+    with pytest.raises(UnreachableError, match="step 1"):
+        P.run("Fold the towel in half twice", policy=corners)
+
+
+@pytest.mark.skipif(shutil.which("espeak-ng") is None, reason="espeak-ng is not installed")
+def test_spoken_command_round_trip(tmp_path):
+    from t2f_lite import asr
+
+    wav = asr.say("Fold the trousers", tmp_path / "cmd.wav")
+    ep = P.run(str(wav), seed=0, policy="oracle")
+    assert ep.transcript == "Fold the trousers" and ep.input.endswith("cmd.wav")
+
+
+@pytest.mark.skipif(not SHIPPED.is_file(), reason="no shipped perception checkpoint yet")
+def test_shipped_model_runs_the_pipeline_with_heatmaps():
+    ep = P.run("Fold the T-shirt", seed=0)
+    assert ep.policy == "model" and ep.metrics is not None
+    for s in ep.steps:
+        assert s["heat_pick"].shape == s["rgb"].shape[:2] and 0 <= s["heat_place"].min() <= s["heat_place"].max() <= 1
+
+
+def test_demo_cli_json_line(tmp_path, capsys):
+    rc = P.cli(["Fold the trousers", "--seed", "2", "--out", str(tmp_path / "d"), "--policy", "oracle",
+                "--json", "--no-html"])
+    lines = capsys.readouterr().out.strip().splitlines()
+    assert rc == 0 and any(line.startswith("  1. Grasp") for line in lines)
+    last = json.loads(lines[-1])
+    assert last["success"] is True and last["elapsed_s"] > 0 and last["plan"]
+    assert (tmp_path / "d" / "strip.png").stat().st_size > 0 and not (tmp_path / "d" / "robot.html").exists()
+
+
+def test_demo_cli_errors(tmp_path, capsys):
+    assert P.cli(["Fold the jacket", "--policy", "oracle", "--out", str(tmp_path)]) == 2
+    assert "error:" in capsys.readouterr().err
+    assert P.cli(["--audio", str(tmp_path / "none.wav"), "--policy", "oracle", "--out", str(tmp_path)]) == 2
