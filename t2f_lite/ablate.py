@@ -1,4 +1,4 @@
-"""The ablations in miniature (paper section V-D, tables II and III).
+"""The ablations in miniature (paper section IV-E, tables II and III).
 
 `python -m t2f_lite ablate [--minutes-per-run M] [--episodes K] [--out FILE.md] [--data DIR]
 [--backbone PATH] [--softmax-backbone PATH] [--seed S]`

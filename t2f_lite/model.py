@@ -53,10 +53,13 @@ class PerceptionModel(nn.Module):
         self.config = config
         enc = EncoderConfig(**config["encoder"])
         self.encoder = SigLIPLite(enc)
-        self.vocab = L.build_vocab()
+        # the vocabulary travels with the checkpoint, so a later change of language.py cannot
+        # silently re-map its token ids
+        self.vocab = list(config.get("vocab") or L.build_vocab())
         if len(self.vocab) != enc.vocab_size:
-            raise ValueError(f"checkpoint vocabulary size {enc.vocab_size} differs from this "
-                             f"language.py ({len(self.vocab)} words)")
+            raise ValueError(f"vocabulary of {len(self.vocab)} words does not match the encoder's "
+                             f"embedding of {enc.vocab_size} (was the backbone pretrained with "
+                             "another language.py?)")
         self.and_id = self.vocab.index(L.AND)
         self.fusion = Fusion(enc.dim, config["d_h"], config["fusion"])
         self.detail = DetailStem(4, config["channels"])
@@ -82,6 +85,7 @@ def build_model(config: dict | None = None, backbone: dict | None = None, seed: 
     encoder (config["peft"] in none | lora | ia3 | dora | full), everything else trainable."""
     cfg = {**DEFAULT_CONFIG, **(config or {})}
     cfg["encoder"] = {**DEFAULT_CONFIG["encoder"], **cfg.get("encoder", {})}
+    cfg.setdefault("vocab", L.build_vocab())
     torch.manual_seed(seed)
     model = PerceptionModel(cfg)
     if backbone is not None:

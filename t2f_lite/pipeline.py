@@ -12,7 +12,7 @@
 
 `run` returns an Episode record; when the command is one of the known commands (language.COMMANDS),
 the oracle runs the task's plan from the same initial state and every step is scored as in the
-protocol (section IV-A): MPD and mask IoU against the oracle's state after that step, episode success
+protocol (section IV-B): MPD and mask IoU against the oracle's state after that step, episode success
 = final MPD < SUCCESS_MPD_M. Unlike protocol.evaluate, every step here is the system's own (no step is
 handed to the expert): this is the end-to-end demo, not the benchmark table.
 

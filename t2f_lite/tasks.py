@@ -118,3 +118,19 @@ def run_oracle(task: str | Task, cloth: Cloth | None = None, seed: int = 0,
         pick_place(state, pick, place)
         states.append(copy_cloth(state))
     return states
+
+
+def task_points(seed: int = 0) -> tuple[np.ndarray, np.ndarray]:
+    """Every pick and place point (S, 3) of the five tasks' plans run by the expert from garment
+    seed `seed` (world metres; z is the grasped particle's height or 0 for the place). Used to check
+    that the UR5 reaches every sub-task (bench robot)."""
+    picks, places = [], []
+    for t in TASKS.values():
+        state = make_garment(t.garment, seed)
+        for sub in t.steps:
+            pick, place = oracle_action(state, sub)
+            h = float(state.height[state.keypoints[sub.pick]])
+            picks.append([pick[0], pick[1], h])
+            places.append([place[0], place[1], 0.0])
+            pick_place(state, pick, place)
+    return np.array(picks), np.array(places)
