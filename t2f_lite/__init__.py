@@ -24,7 +24,7 @@ _EXPORTS = {
     # tasks, language, data, protocol (section IV)
     "TASKS": "tasks", "run_oracle": "tasks",
     "split_instruction": "language", "instruction": "language", "parse_instruction": "language",
-    "make_demonstrations": "dataset", "DemoDataset": "dataset", "gaussian_heatmap": "dataset",
+    "DemoDataset": "dataset", "gaussian_heatmap": "dataset",
     "evaluate": "protocol",
     # perception module (section III-C)
     "DoRALinear": "peft", "LoRALinear": "peft", "IA3Linear": "peft", "inject_adapters": "peft",

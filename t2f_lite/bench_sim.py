@@ -15,7 +15,7 @@ import time
 import numpy as np
 
 from .camera import TABLE_HALF_M
-from .cloth import _space, copy_cloth, keypoint_xy, make_garment, pick_place, settle
+from .cloth import _space, copy_cloth, keypoint_xy, make_garment, pick_place
 from .garments import GARMENT_KINDS
 from .metrics import fold_target, mask_iou, mpd
 from .rendering import cloth_mask, render
@@ -44,9 +44,7 @@ def _one_core():
 def actions_per_second(n_actions: int = 200, seed: int = 0) -> tuple[float, int]:
     """Random on-cloth pick-and-place actions per second on a towel (settle included)."""
     rng = np.random.default_rng(seed)
-    cloth = make_garment("towel", seed)
-    settle(cloth)  # builds the pymunk space outside the timing
-    start = copy_cloth(cloth)
+    start = make_garment("towel", seed)
     elapsed = 0.0
     for k in range(n_actions):
         if k % 4 == 0:  # a fresh flat towel every few actions (making it and its pymunk space is

@@ -210,13 +210,13 @@ def _native_order(space: pymunk.Space) -> tuple[np.ndarray, np.ndarray]:
     return ids, order
 
 
-def _write_state(cloth: Cloth, vel: np.ndarray | None = None) -> None:
+def _write_state(cloth: Cloth) -> None:
+    """Load the cloth's positions (at rest: zero velocities) into its pymunk space."""
     space = _space(cloth)
     ids, order = _native_order(space)
-    v = np.zeros_like(cloth.pos) if vel is None else vel
     rec = np.zeros((len(order), 4))
     ok = order >= 0
-    rec[ok, :2], rec[ok, 2:] = cloth.pos[order[ok]], v[order[ok]]
+    rec[ok, :2] = cloth.pos[order[ok]]
     if not ok.all():  # other bodies (the static body, a picker mount) keep their state
         others = space._t2f.get("others")
         if others is None or len(others) != int((~ok).sum()):

@@ -147,12 +147,6 @@ def _write_shard(args: tuple) -> list[dict]:
             for r, d in enumerate(demos)]
 
 
-def make_demonstrations(out_dir: str | os.PathLike, n: int, seed: int = 0, condition: str = "train",
-                        **kw) -> Path:
-    """Alias of generate() under the name the notebooks use."""
-    return generate(out_dir, n, seed, condition, **kw)
-
-
 def generate(out_dir: str | os.PathLike, n: int, seed: int = 0, condition: str = "train",
              size: int = IMAGE_SIZE, workers: int = 2, progress: bool = True) -> Path:
     """Generate n demonstrations of a condition (train | SI | UI | UT) into out_dir; returns it.

@@ -79,28 +79,23 @@ def branch_shape(s: types.ModuleType) -> None:
                              f"got {out.shape}")
 
 
-def branch_unpadded(s: types.ModuleType) -> None:
+def _branch_matches(s: types.ModuleType, padded: bool, what: str) -> None:
     for seed in range(3):
-        f_o, f_l, m = _tokens(seed, padded=False)
+        f_o, f_l, m = _tokens(seed, padded=padded)
         w = _weights(seed)
         want = fusion.bidirectional_cross_attention(f_o, f_l, m, w)
         got = _value(s.cross_attention_branch(f_o.clone(), f_l.clone(), m.clone(),
                                               {k: t.clone() for k, t in w.items()}),
                      "cross_attention_branch")
-        assert_close(got, want.numpy(), atol=1e-8, what="F_hat with every language token valid "
-                                                         "(eqs. 3-8, S_text pooled)")
+        assert_close(got, want.numpy(), atol=1e-8, what=what)
+
+
+def branch_unpadded(s: types.ModuleType) -> None:
+    _branch_matches(s, False, "F_hat with every language token valid (eqs. 3-8, S_text pooled)")
 
 
 def branch_padded(s: types.ModuleType) -> None:
-    for seed in range(3):
-        f_o, f_l, m = _tokens(seed, padded=True)
-        w = _weights(seed)
-        want = fusion.bidirectional_cross_attention(f_o, f_l, m, w)
-        got = _value(s.cross_attention_branch(f_o.clone(), f_l.clone(), m.clone(),
-                                              {k: t.clone() for k, t in w.items()}),
-                     "cross_attention_branch")
-        assert_close(got, want.numpy(), atol=1e-8,
-                     what="F_hat with masked language tokens (ignored by S_vis and by the pooling)")
+    _branch_matches(s, True, "F_hat with masked language tokens (ignored by S_vis and by the pooling)")
 
 
 CHECKS = [
