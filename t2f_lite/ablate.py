@@ -13,6 +13,9 @@ condition. The cells:
   frozen encoder + cross-attention. The softmax backbone is pretrained here for M minutes unless
   --softmax-backbone is given.
 The "Avg" column is the mean step success rate over the 15 (task, condition) cells, as in the paper.
+Beside the tables, a finer measure that separates cells even where the success rates sit at the
+floor: the median pick / place pixel error on fixed SI and UT test demonstrations (`pixel_table`;
+computed from a cell's checkpoint when its cached result predates it).
 The numbers are what the runs gave under the stated budget: nothing is tuned per cell, and with a
 budget of minutes the differences between cells are of the order of the run-to-run noise.
 """
@@ -25,7 +28,7 @@ from pathlib import Path
 
 import numpy as np
 
-from .io import write_text
+from .io import write_json, write_text
 from .tasks import TASK_NAMES
 
 CONDITIONS = ("SI", "UI", "UT")
@@ -43,6 +46,47 @@ def _row(table: dict) -> str:
 def _header(lead: list[str]) -> str:
     cols = lead + [f"{t} {c}" for t in TASK_NAMES for c in CONDITIONS] + ["Avg"]
     return "| " + " | ".join(cols) + " |\n|" + "---|" * len(cols)
+
+
+def heldout_demos(n: int = 96, seed: int = 0, size: int = 224) -> dict:
+    """n SI and n UT test demonstrations (dataset.make_shard, seed `seed`, size x size px), as
+    train.load_demos dicts."""
+    from .dataset import make_shard
+
+    out = {}
+    for cond in ("SI", "UT"):
+        rows = [r for k in range(-(-n // 64)) for r in make_shard(cond, seed, k, min(64, n - 64 * k), size)]
+        out[cond] = {"rgb": np.stack([r["rgb"] for r in rows]), "depth": np.stack([r["depth"] for r in rows]),
+                     "pick": np.stack([r["pick"] for r in rows]), "place": np.stack([r["place"] for r in rows]),
+                     "instruction": [r["instruction"] for r in rows]}
+    return out
+
+
+def pixel_table(model, tests: dict) -> dict:
+    """{condition: train.pixel_errors(model, demos)} for the test demonstrations of heldout_demos."""
+    from .train import pixel_errors
+
+    return {cond: pixel_errors(model, demos) for cond, demos in tests.items()}
+
+
+def _pixel_lines(results: dict, names: dict) -> list[str]:
+    rows = [k for k in names if k in results and "pixels" in results[k]]
+    if not rows:
+        return []
+    lines = ["", "## Median pixel errors (pick / place, px; 1 px = 4 mm) on 96 SI and 96 UT test "
+             "demonstrations", "", "| cell | detail stem context blocks | SI pick | SI place | UT pick | "
+             "UT place |", "|---|---|---|---|---|---|"]
+    for k in rows:
+        px = results[k]["pixels"]
+        lines.append(f"| {names[k]} | {results[k].get('context', '?')} | {px['SI']['pick_median_px']:.1f} | "
+                     f"{px['SI']['place_median_px']:.1f} | {px['UT']['pick_median_px']:.1f} | "
+                     f"{px['UT']['place_median_px']:.1f} |")
+    return lines
+
+
+NAMES = {"none": "PEFT none (frozen)", "lora": "PEFT LoRA", "ia3": "PEFT IA3", "dora": "DoRA (sigmoid, cross)",
+         "full": "full fine-tuning", "transformer": "transformer fusion", "softmax": "softmax backbone",
+         "random": "random frozen backbone"}
 
 
 def markdown(results: dict, minutes: float, episodes: int, seed: int, n_demos: int) -> str:
@@ -67,6 +111,7 @@ def markdown(results: dict, minutes: float, episodes: int, seed: int, n_demos: i
         if key in results:
             lines.append(f"| {name} | {results[key]['trainable_pct']:.2f} | "
                          + _row(results[key]["table"]) + " |")
+    lines += _pixel_lines(results, NAMES)
     lines += ["", "Training steps reached in the budget: "
               + ", ".join(f"{k} {v['steps']}" for k, v in results.items()), ""]
     return "\n".join(lines)
@@ -114,8 +159,16 @@ def cli(argv: list[str]) -> int:
              "softmax": ("dora", "cross", "softmax"), "random": ("dora", "cross", "random")}
     results_path = work / "results.json"
     results = json.loads(results_path.read_text()) if results_path.is_file() else {}
+    from .model import load_model
+
+    tests = heldout_demos(seed=a.seed)
     for key in a.cells:
         if key in results:
+            if "pixels" not in results[key] and (work / f"{key}.pt").is_file():
+                cached = load_model(work / f"{key}.pt")
+                results[key]["pixels"] = pixel_table(cached, tests)
+                results[key]["context"] = cached.config.get("context", 0)
+                write_json(results_path, results)
             continue
         peft, fusion, bb = cells[key]
         t0 = time.perf_counter()
@@ -125,8 +178,8 @@ def cli(argv: list[str]) -> int:
         table = evaluate(model_policy(model), episodes=a.episodes, seed=a.seed, progress=True)
         results[key] = {"table": table, "steps": model.meta["steps"],
                         "trainable_pct": trainable_fraction(model),
-                        "seconds": round(time.perf_counter() - t0, 1)}
-        from .io import write_json
+                        "seconds": round(time.perf_counter() - t0, 1),
+                        "pixels": pixel_table(model, tests), "context": model.config.get("context", 0)}
         write_json(results_path, results)
         print(f"{key}: SI {table['SI']['avg']['sr']:.1f} UI {table['UI']['avg']['sr']:.1f} "
               f"UT {table['UT']['avg']['sr']:.1f} ({model.meta['steps']} steps)")

@@ -17,11 +17,25 @@ comes from two small convolutions on the RGB-D input at stride 4 (receptive fiel
 corners of the cloth), so the 1x1 decoder combines "which part" (fused tokens) with "exactly where"
 (local appearance). Every decoder layer is still a 1x1 convolution with bilinear upsampling.
 
+A corner is a local feature, but the middle of an edge, the end of a sleeve or the centre of a towel
+is not: with the 12-px stem alone the heatmap of "the bottom middle" is a ridge along the whole bottom
+edge (median errors of 7-11 px on those parts). So the stem continues with `context` residual context
+blocks (after Yu and Koltun's dilated context module; depthwise-separable to stay inside the 5 %
+trainable budget): a depthwise 3x3 convolution with dilation 1, 2, 4, 8, 16, ..., a 1x1 convolution,
+GELU, added back. Five blocks see about 250 px, a whole garment, so the map can say "halfway along
+this edge". The stem is instruction-independent and shared by the two decoders (config key
+"context"; 0 = the 12-px stem of the checkpoints made before).
+
 Eqs. 9-10: Q = sigmoid(phi(F_hat)) (H, W); eqs. 11-12: a = argmax Q (returned as (u, v) pixels,
-u = column, v = row). Eq. 14: L = BCE(Q_pick, Q_pick^gt) + BCE(Q_place, Q_place^gt) against the
-Gaussian targets (sigma 5 px, peak 1). The paper sums over pixels; `heatmap_loss` takes the mean over
-pixels and the batch (the sum divided by B*H*W: the same minimiser, a learning-rate-friendly scale).
-No pos_weight or focal weighting is used.
+u = column, v = row). Stated choice: `predict` then refines the argmax to sub-pixel precision, the
+centroid of Q - min(Q) in a 13 x 13 window around it (`refine_pixel`). The logits live on a 56 x 56
+grid and a bilinear interpolation peaks at a grid node, so the bare argmax is quantised to 4 px
+(1.6 cm), more than the 1.25 cm success radius allows.
+
+Eq. 14: L = BCE(Q_pick, Q_pick^gt) + BCE(Q_place, Q_place^gt) against the Gaussian targets (sigma
+5 px, peak 1). The paper sums over pixels; `heatmap_loss` takes the mean over pixels and the batch
+(the sum divided by B*H*W: the same minimiser, a learning-rate-friendly scale). No pos_weight or
+focal weighting is used.
 """
 from __future__ import annotations
 
@@ -30,20 +44,37 @@ import torch.nn.functional as F
 from torch import nn
 
 
-class DetailStem(nn.Module):
-    """Local appearance at 4-px resolution: x (B, 4, H, W) -> (B, C_d, H/4, W/4).
+class ContextBlock(nn.Module):
+    """x + GELU(conv1x1(depthwise 3x3 conv, dilation d)(x)): (B, C, h, w) -> (B, C, h, w)."""
 
-    A 4x4 stride-4 convolution then a 3x3 convolution (receptive field 12 px), GELU after each.
+    def __init__(self, channels: int, dilation: int) -> None:
+        super().__init__()
+        self.depthwise = nn.Conv2d(channels, channels, 3, padding=dilation, dilation=dilation,
+                                   groups=channels)
+        self.pointwise = nn.Conv2d(channels, channels, 1)
+
+    def forward(self, x: torch.Tensor) -> torch.Tensor:
+        return x + F.gelu(self.pointwise(self.depthwise(x)))
+
+
+class DetailStem(nn.Module):
+    """Appearance at 4-px resolution: x (B, 4, H, W) -> (B, C_d, H/4, W/4).
+
+    A 4x4 stride-4 convolution then a 3x3 convolution (receptive field 12 px), GELU after each,
+    then `context` ContextBlocks with dilations 1, 2, 4, ... (see the module docstring).
     """
 
-    def __init__(self, in_channels: int = 4, channels: int = 16) -> None:
+    def __init__(self, in_channels: int = 4, channels: int = 16, context: int = 0) -> None:
         super().__init__()
+        if context < 0:
+            raise ValueError(f"DetailStem: context must be >= 0 blocks, got {context}")
         self.channels = channels
         self.patch = nn.Conv2d(in_channels, channels, 4, stride=4)
         self.local = nn.Conv2d(channels, channels, 3, padding=1)
+        self.context = nn.Sequential(*[ContextBlock(channels, 2 ** i) for i in range(context)])
 
     def forward(self, x: torch.Tensor) -> torch.Tensor:
-        return F.gelu(self.local(F.gelu(self.patch(x))))
+        return self.context(F.gelu(self.local(F.gelu(self.patch(x)))))
 
 
 class CUNDecoder(nn.Module):
@@ -88,3 +119,26 @@ def argmax_pixel(heat: torch.Tensor) -> torch.Tensor:
     b, h, w = heat.shape
     idx = heat.reshape(b, -1).argmax(1)
     return torch.stack([(idx % w).float(), (idx // w).float()], 1)
+
+
+def refine_pixel(heat: torch.Tensor, uv: torch.Tensor, radius: int = 6) -> torch.Tensor:
+    """Sub-pixel refinement of argmax pixels (stated choice, see the module docstring): for each map
+    (B, H, W) and its argmax uv (B, 2), the centroid of heat - min(heat) over the window of
+    half-width `radius` around uv (clipped at the image border). Returns (B, 2) float (u, v)."""
+    if radius < 1:
+        raise ValueError(f"refine_pixel: radius must be >= 1 pixel, got {radius}")
+    b, h, w = heat.shape
+    out = uv.clone().float()
+    for i in range(b):
+        u, v = int(uv[i, 0]), int(uv[i, 1])
+        u0, u1, v0, v1 = max(0, u - radius), min(w, u + radius + 1), max(0, v - radius), min(h, v + radius + 1)
+        win = heat[i, v0:v1, u0:u1].double()
+        win = win - win.min()
+        total = win.sum()
+        if not bool(total > 0):              # a flat window: keep the argmax
+            continue
+        us = torch.arange(u0, u1, dtype=torch.float64)
+        vs = torch.arange(v0, v1, dtype=torch.float64)
+        out[i, 0] = float((win.sum(0) * us).sum() / total)
+        out[i, 1] = float((win.sum(1) * vs).sum() / total)
+    return out

@@ -18,7 +18,7 @@ import torch
 from torch import nn
 
 from . import language as L
-from .decoder import CUNDecoder, DetailStem, argmax_pixel
+from .decoder import CUNDecoder, DetailStem, argmax_pixel, refine_pixel
 from .encoder import EncoderConfig, SigLIPLite, batch_rgbd, tokenize_batch
 from .fusion import Fusion
 from .io import load_torch, save_torch
@@ -27,7 +27,7 @@ from .peft import inject_adapters, trainable_parameters
 FORMAT = "t2f_lite.perception/1"
 SHIPPED = Path(__file__).resolve().parent / "assets" / "perception.pt"
 DEFAULT_CONFIG = {"encoder": EncoderConfig().to_dict(), "peft": "dora", "r": 4, "alpha": 8.0,
-                  "fusion": "cross", "d_h": 16, "channels": 16}
+                  "fusion": "cross", "d_h": 16, "channels": 16, "context": 5}
 
 
 def segment_masks(ids: torch.Tensor, and_id: int) -> tuple[torch.Tensor, torch.Tensor]:
@@ -62,7 +62,7 @@ class PerceptionModel(nn.Module):
                              "another language.py?)")
         self.and_id = self.vocab.index(L.AND)
         self.fusion = Fusion(enc.dim, config["d_h"], config["fusion"])
-        self.detail = DetailStem(4, config["channels"])
+        self.detail = DetailStem(4, config["channels"], config.get("context", 0))
         self.pick_decoder = CUNDecoder(enc.dim, self.encoder.grid, enc.image_size, config["channels"],
                                        config["channels"])
         self.place_decoder = CUNDecoder(enc.dim, self.encoder.grid, enc.image_size, config["channels"],
@@ -116,7 +116,8 @@ def load_model(path: str | os.PathLike | None = None) -> PerceptionModel:
     ckpt = load_torch(path)
     if not isinstance(ckpt, dict) or ckpt.get("format") != FORMAT:
         raise ValueError(f"{path} is not a t2f_lite perception checkpoint (expected format {FORMAT!r})")
-    model = build_model(ckpt["config"])
+    # checkpoints written before the context blocks existed have no "context" key: a 12-px stem
+    model = build_model({"context": 0, **ckpt["config"]})
     try:
         model.load_state_dict(ckpt["state_dict"])
     except RuntimeError as exc:
@@ -143,7 +144,8 @@ def predict(model: PerceptionModel, rgb: np.ndarray, depth: np.ndarray, instruct
     """The perception module on one observation (section III-C, eqs. 1-12).
 
     rgb (H, W, 3) uint8, depth (H, W) float metres, instruction "Grasp the ... and place it ...".
-    Returns {"pick": (u, v), "place": (u, v)} float pixels (u = column, v = row) and
+    Returns {"pick": (u, v), "place": (u, v)} float pixels (u = column, v = row; the argmax of eqs.
+    11-12 refined to sub-pixel precision, decoder.refine_pixel) and
     {"heat_pick", "heat_place"}: the sigmoid heatmaps (H, W) float32 numpy arrays.
     """
     _check_inputs(model, rgb, depth, instruction)
@@ -152,7 +154,7 @@ def predict(model: PerceptionModel, rgb: np.ndarray, depth: np.ndarray, instruct
     ids = tokenize_batch([instruction], model.vocab, model.encoder.cfg.max_len)
     lp, lq = model(x, ids)
     hp, hq = torch.sigmoid(lp), torch.sigmoid(lq)
-    pick, place = argmax_pixel(hp)[0], argmax_pixel(hq)[0]
+    pick, place = refine_pixel(hp, argmax_pixel(hp))[0], refine_pixel(hq, argmax_pixel(hq))[0]
     return {"pick": (float(pick[0]), float(pick[1])), "place": (float(place[0]), float(place[1])),
             "heat_pick": hp[0].numpy(), "heat_place": hq[0].numpy()}
 

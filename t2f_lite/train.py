@@ -32,7 +32,7 @@ import torch
 
 from . import language as L
 from .dataset import generate, load_index, load_shard
-from .decoder import argmax_pixel, heatmap_loss
+from .decoder import argmax_pixel, heatmap_loss, refine_pixel
 from .encoder import batch_rgbd, tokenize_batch
 from .io import load_torch
 from .model import DEFAULT_CONFIG, FORMAT, build_model, save_model, trainable_fraction
@@ -68,25 +68,28 @@ def ensure_demos(data: str | None, n: int, seed: int, condition: str = "train") 
 def load_demos(root: str | os.PathLike, max_n: int | None = None) -> dict:
     """All demonstrations of a folder in memory: {"rgb" (N, H, W, 3) uint8, "depth" (N, H, W) float32,
     "pick", "place" (N, 2) float32, "garment", "pick_part", "place_part", "instruction", "task":
-    lists}."""
+    lists}. The arrays are allocated once and filled shard by shard (peak memory = the arrays: about
+    0.35 MB per demonstration at 224 px)."""
     index = load_index(root)
-    rgb, depth, pick, place = [], [], [], []
+    total = sum(int(s["n"]) for s in index["shards"])
+    k = total if max_n is None else min(int(max_n), total)
+    size = int(index["image_size"])
+    out = {"rgb": np.empty((k, size, size, 3), np.uint8), "depth": np.empty((k, size, size), np.float32),
+           "pick": np.empty((k, 2), np.float32), "place": np.empty((k, 2), np.float32)}
     count = 0
     for s in index["shards"]:
-        if max_n is not None and count >= max_n:
+        if count >= k:
             break
         arr = load_shard(root, s["file"])
-        rgb.append(arr["rgb"]), depth.append(arr["depth"]), pick.append(arr["pick"])
-        place.append(arr["place"])
-        count += len(arr["rgb"])
-    demos = index["demos"][:count]
-    out = {"rgb": np.concatenate(rgb), "depth": np.concatenate(depth).astype(np.float32),
-           "pick": np.concatenate(pick).astype(np.float32),
-           "place": np.concatenate(place).astype(np.float32)}
-    k = len(out["rgb"]) if max_n is None else min(max_n, len(out["rgb"]))
-    out = {key: v[:k] for key, v in out.items()}
+        m = min(len(arr["rgb"]), k - count)
+        for key in ("rgb", "depth", "pick", "place"):
+            out[key][count:count + m] = arr[key][:m]
+        count += m
+    if count != k:
+        raise ValueError(f"{root}: the shards hold {count} demonstrations, the index promises {k}")
+    demos = index["demos"][:k]
     for key in ("garment", "pick_part", "place_part", "instruction", "task", "condition"):
-        out[key] = [d[key] for d in demos[:k]]
+        out[key] = [d[key] for d in demos]
     return out
 
 
@@ -130,8 +133,9 @@ def make_batch(model, demos: dict, idx: np.ndarray, rng: np.random.Generator, un
 
 @torch.no_grad()
 def pixel_errors(model, demos: dict, batch: int = 32) -> dict:
-    """Pick / place pixel errors of the argmax on stored demonstrations (their own instructions):
-    mean pixels, and the fraction within 5 px (2 cm) for both."""
+    """Pick / place pixel errors of the refined argmax (as in model.predict) on stored
+    demonstrations (their own instructions): mean and median pixels, and the fraction with both
+    within 5 px (2 cm)."""
     model.eval()
     ep, eq = [], []
     for s in range(0, len(demos["rgb"]), batch):
@@ -139,10 +143,13 @@ def pixel_errors(model, demos: dict, batch: int = 32) -> dict:
         x = batch_rgbd(demos["rgb"][idx], demos["depth"][idx])
         ids = tokenize_batch([demos["instruction"][i] for i in idx], model.vocab, model.encoder.cfg.max_len)
         lp, lq = model(x, ids)
-        ep.append((argmax_pixel(lp) - torch.from_numpy(demos["pick"][idx])).norm(dim=1))
-        eq.append((argmax_pixel(lq) - torch.from_numpy(demos["place"][idx])).norm(dim=1))
+        hp, hq = torch.sigmoid(lp), torch.sigmoid(lq)
+        pick, place = refine_pixel(hp, argmax_pixel(hp)), refine_pixel(hq, argmax_pixel(hq))
+        ep.append((pick - torch.from_numpy(demos["pick"][idx])).norm(dim=1))
+        eq.append((place - torch.from_numpy(demos["place"][idx])).norm(dim=1))
     ep, eq = torch.cat(ep), torch.cat(eq)
     return {"pick_px": float(ep.mean()), "place_px": float(eq.mean()),
+            "pick_median_px": float(ep.median()), "place_median_px": float(eq.median()),
             "both_within_5px": float(((ep <= 5) & (eq <= 5)).float().mean())}
 
 

@@ -37,6 +37,15 @@ def test_generate_and_load(tmp_path):
     generate(other, 70, seed=1, workers=2, progress=False)
     again = DemoDataset(other)
     assert np.array_equal(again[33]["rgb"], ds[33]["rgb"]) and again.demos == ds.demos
+    # train.load_demos: the same records in memory, cut at max_n across a shard boundary
+    from t2f_lite.train import load_demos
+
+    mem = load_demos(tmp_path, max_n=66)
+    assert mem["rgb"].shape == (66, 224, 224, 3) and mem["depth"].dtype == np.float32
+    for i in (0, 63, 64, 65):
+        assert np.array_equal(mem["rgb"][i], ds[i]["rgb"]) and np.allclose(mem["pick"][i], ds[i]["pick"])
+        assert mem["instruction"][i] == ds.demos[i]["instruction"]
+    assert len(load_demos(tmp_path)["rgb"]) == 70
 
 
 def test_damaged_shard_is_named(tmp_path):

@@ -7,7 +7,7 @@ import pytest
 import torch
 import torch.nn.functional as F
 
-from t2f_lite.decoder import CUNDecoder, DetailStem, argmax_pixel, heatmap_loss
+from t2f_lite.decoder import CUNDecoder, DetailStem, argmax_pixel, heatmap_loss, refine_pixel
 from t2f_lite.fusion import CrossAttentionBranch, Fusion, attention, bidirectional_cross_attention
 
 
@@ -82,6 +82,45 @@ def test_cun_decoder_and_argmax():
     heat[0, 10, 50] = 1.0                          # row 10, column 50
     heat[1, 63, 0] = 1.0
     assert argmax_pixel(heat).tolist() == [[50.0, 10.0], [0.0, 63.0]]
+
+
+def test_context_blocks_keep_shape_and_widen_the_receptive_field():
+    torch.manual_seed(0)
+    x = torch.zeros(1, 4, 224, 224, requires_grad=True)
+    for context, min_reach in [(0, 0), (5, 100)]:
+        stem = DetailStem(4, 6, context)
+        assert len(stem.context) == context
+        out = stem(x)
+        assert out.shape == (1, 6, 56, 56)
+        # how far from the centre cell's 4-px cell does the input still change its features?
+        out[0, :, 28, 28].sum().backward()
+        cols = torch.nonzero(x.grad[0].abs().sum((0, 1)) > 0).flatten()
+        reach = int(max(112 - cols.min(), cols.max() - 115))
+        assert reach >= min_reach, (context, reach)
+        if context == 0:
+            assert reach <= 8                      # the 12-px stem sees only its neighbourhood
+        x.grad = None
+    with pytest.raises(ValueError, match="context must be >= 0"):
+        DetailStem(4, 6, -1)
+
+
+def test_refine_pixel_recovers_a_subpixel_peak():
+    size = 64
+    xs = torch.arange(size, dtype=torch.float32)
+    centres = torch.tensor([[30.3, 12.7], [0.4, 63.0], [50.0, 50.0]])
+    heat = torch.stack([torch.exp(-0.5 * (((xs[None] - c[0]) / 3) ** 2 + ((xs[:, None] - c[1]) / 3) ** 2))
+                        for c in centres])
+    uv = argmax_pixel(heat)
+    assert (uv - centres).abs().max() <= 0.5
+    ref = refine_pixel(heat, uv)
+    # inside the image the centroid is within 0.05 px; at a border the window is cut, which biases
+    # it inward (here by 1.6 and 1.9 px: still better than nothing, never outside the image)
+    assert (ref[[0, 2]] - centres[[0, 2]]).abs().max() < 0.05
+    assert (ref[1] - centres[1]).abs().max() < 2.0 and bool(((ref >= 0) & (ref <= size - 1)).all())
+    flat = torch.ones(1, 8, 8)
+    assert refine_pixel(flat, torch.tensor([[3.0, 4.0]])).tolist() == [[3.0, 4.0]]
+    with pytest.raises(ValueError, match="radius"):
+        refine_pixel(heat, uv, radius=0)
 
 
 def test_heatmap_loss_is_eq14_bce_sum_of_both_branches():

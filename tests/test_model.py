@@ -54,7 +54,11 @@ def test_predict_outputs_and_bad_inputs(demos):
     out = M.predict(m, rgb, depth, text)
     assert out["heat_pick"].shape == out["heat_place"].shape == (64, 64)
     assert 0 <= out["pick"][0] < 64 and 0 <= out["place"][1] < 64
-    assert np.isclose(out["heat_pick"].max(), out["heat_pick"][int(out["pick"][1]), int(out["pick"][0])])
+    # the pixel is the heatmap's argmax refined inside its 13 x 13 window (decoder.refine_pixel)
+    for key in ("pick", "place"):
+        heat = out["heat_" + key]
+        v, u = np.unravel_index(int(heat.argmax()), heat.shape)
+        assert abs(out[key][0] - u) <= 6 and abs(out[key][1] - v) <= 6
     with pytest.raises(ValueError, match="uint8"):
         M.predict(m, rgb.astype(np.float32), depth, text)
     with pytest.raises(ValueError, match=r"\(64, 64, 3\)"):
@@ -112,3 +116,27 @@ def test_shipped_checkpoint_loads_if_present():
     assert M.SHIPPED.stat().st_size <= 10 * 1024 * 1024
     t, n = trainable_parameters(m)
     assert 100.0 * t / n <= 5.0
+    # its record (assets/perception.json) belongs to it and carries the measured table I figures
+    import json
+
+    info = json.loads(M.SHIPPED.with_suffix(".json").read_text())
+    assert info["train_steps"] == m.meta["steps"] and info["seed"] == m.meta["seed"]
+    assert any(c.startswith("python -m t2f_lite train") for c in info["commands"])
+    ev = info["evaluation_50_episodes"]
+    assert {"SI", "UI", "UT"} <= set(ev) and all(0 <= ev[c]["avg"]["sr"] <= 100 for c in ("SI", "UI", "UT"))
+
+
+def test_ablation_pixel_table_and_markdown():
+    from t2f_lite import ablate
+
+    held = ablate.heldout_demos(n=3, seed=0, size=64)
+    assert set(held) == {"SI", "UT"} and held["UT"]["rgb"].shape == (3, 64, 64, 3)
+    px = ablate.pixel_table(M.build_model(TINY).eval(), held)
+    assert set(px) == {"SI", "UT"}
+    assert all(np.isfinite(px[c][k]) for c in px for k in ("pick_median_px", "place_median_px"))
+    table = {c: {t: {"sr": 50.0} for t in ("DSF", "DTF", "FCIF", "TSF", "TF")} for c in ("SI", "UI", "UT")}
+    text = ablate.markdown({"dora": {"table": table, "steps": 7, "trainable_pct": 4.4, "pixels": px,
+                                     "context": 5}}, 1.0, 2, 0, 100)
+    assert "| SigLIP-lite (sigmoid) | Cross-Attn | 50.0" in text and "| DoRA | 4.40 |" in text
+    row = f"| DoRA (sigmoid, cross) | 5 | {px['SI']['pick_median_px']:.1f} |"
+    assert row in text and "dora 7" in text
