@@ -120,7 +120,7 @@ def markdown(results: dict, minutes: float, episodes: int, seed: int, n_demos: i
 def cli(argv: list[str]) -> int:
     """`python -m t2f_lite ablate`: see the module docstring."""
     from . import pretrain, train
-    from .model import model_policy, trainable_fraction
+    from .model import load_model, model_policy, trainable_fraction
     from .protocol import evaluate
 
     ap = argparse.ArgumentParser(prog="python -m t2f_lite ablate", description=__doc__.split("\n")[0])
@@ -159,8 +159,6 @@ def cli(argv: list[str]) -> int:
              "softmax": ("dora", "cross", "softmax"), "random": ("dora", "cross", "random")}
     results_path = work / "results.json"
     results = json.loads(results_path.read_text()) if results_path.is_file() else {}
-    from .model import load_model
-
     tests = heldout_demos(seed=a.seed)
     for key in a.cells:
         if key in results:

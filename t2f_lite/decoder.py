@@ -121,6 +121,12 @@ def argmax_pixel(heat: torch.Tensor) -> torch.Tensor:
     return torch.stack([(idx % w).float(), (idx // w).float()], 1)
 
 
+def action_pixel(heat: torch.Tensor) -> torch.Tensor:
+    """The action pixels (B, 2) (u, v) of heatmaps (B, H, W): the argmax of eqs. 11-12, refined to
+    sub-pixel precision (refine_pixel). What model.predict returns."""
+    return refine_pixel(heat, argmax_pixel(heat))
+
+
 def refine_pixel(heat: torch.Tensor, uv: torch.Tensor, radius: int = 6) -> torch.Tensor:
     """Sub-pixel refinement of argmax pixels (stated choice, see the module docstring): for each map
     (B, H, W) and its argmax uv (B, 2), the centroid of heat - min(heat) over the window of

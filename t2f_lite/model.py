@@ -18,7 +18,7 @@ import torch
 from torch import nn
 
 from . import language as L
-from .decoder import CUNDecoder, DetailStem, argmax_pixel, refine_pixel
+from .decoder import CUNDecoder, DetailStem, action_pixel
 from .encoder import EncoderConfig, SigLIPLite, batch_rgbd, tokenize_batch
 from .fusion import Fusion
 from .io import load_torch, save_torch
@@ -145,7 +145,7 @@ def predict(model: PerceptionModel, rgb: np.ndarray, depth: np.ndarray, instruct
 
     rgb (H, W, 3) uint8, depth (H, W) float metres, instruction "Grasp the ... and place it ...".
     Returns {"pick": (u, v), "place": (u, v)} float pixels (u = column, v = row; the argmax of eqs.
-    11-12 refined to sub-pixel precision, decoder.refine_pixel) and
+    11-12 refined to sub-pixel precision, decoder.action_pixel) and
     {"heat_pick", "heat_place"}: the sigmoid heatmaps (H, W) float32 numpy arrays.
     """
     _check_inputs(model, rgb, depth, instruction)
@@ -154,7 +154,7 @@ def predict(model: PerceptionModel, rgb: np.ndarray, depth: np.ndarray, instruct
     ids = tokenize_batch([instruction], model.vocab, model.encoder.cfg.max_len)
     lp, lq = model(x, ids)
     hp, hq = torch.sigmoid(lp), torch.sigmoid(lq)
-    pick, place = refine_pixel(hp, argmax_pixel(hp))[0], refine_pixel(hq, argmax_pixel(hq))[0]
+    pick, place = action_pixel(hp)[0], action_pixel(hq)[0]
     return {"pick": (float(pick[0]), float(pick[1])), "place": (float(place[0]), float(place[1])),
             "heat_pick": hp[0].numpy(), "heat_place": hq[0].numpy()}
 

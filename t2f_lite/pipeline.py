@@ -32,7 +32,7 @@ from typing import Callable
 import numpy as np
 
 from . import asr, io, language, planner, segment
-from .camera import CAMERA_HEIGHT_M, IMAGE_SIZE
+from .camera import IMAGE_SIZE
 from .cloth import THICKNESS_M, Cloth, copy_cloth, make_garment, pick_place
 from .garments import GARMENT_KINDS
 from .metrics import SUCCESS_MPD_M, mask_iou, mpd
@@ -159,16 +159,6 @@ def _garment_for(transcript: str, subtasks: list[str], garment: str | None) -> s
     return garment
 
 
-def _pixel_depth(uv, depth: np.ndarray) -> tuple[np.ndarray, float]:
-    uv = np.asarray(uv, dtype=np.float64).reshape(-1)
-    if uv.shape != (2,) or not np.all(np.isfinite(uv)):
-        raise ValueError(f"the perception module must return finite (u, v) pixels, got {uv.tolist()}")
-    n = depth.shape[0]
-    uv = np.clip(uv, 0.0, n - 1.0)
-    u, v = np.round(uv).astype(int)
-    return uv, float(depth[v, u])
-
-
 def run(command_or_audio: str | os.PathLike, *, seed: int = 0, garment: str | None = None,
         model=None, policy=None, backend=None, size: int = IMAGE_SIZE, robot: bool = True) -> Episode:
     """Algorithm 1 end to end: speech or text -> plan -> (observe, segment, predict, pixel to 3D,
@@ -189,6 +179,7 @@ def run(command_or_audio: str | os.PathLike, *, seed: int = 0, garment: str | No
     cannot reach, FileNotFoundError / ValueError for bad audio.
     """
     from . import pixel_to_3d as P3
+    from .tasks import TASKS
 
     if not isinstance(seed, (int, np.integer)) or isinstance(seed, bool) or seed < 0:
         raise ValueError(f"seed must be a non-negative integer, got {seed!r}")
@@ -210,11 +201,14 @@ def run(command_or_audio: str | os.PathLike, *, seed: int = 0, garment: str | No
     initial = copy_cloth(cloth)
     predictor, policy_name = make_predictor(model, policy, get_state=lambda: cloth)
     task = _task_of(transcript)
-    if task is not None and (language_task_garment(task) != kind
+    if task is not None and (TASKS[task].garment != kind
                              or subtasks != planner.task_subtasks(task)):
         task = None  # a custom backend planned something else: no oracle to compare with
     for k in ("perception_s", "robot_s", "sim_s"):
         timings[k] = 0.0
+    if robot:
+        from .primitives import pick_place_trajectory, tool_path_world
+        from .robot import UnreachableError
     steps = []
     for i, instruction in enumerate(subtasks):
         rgb, depth = render(cloth, size)
@@ -222,8 +216,8 @@ def run(command_or_audio: str | os.PathLike, *, seed: int = 0, garment: str | No
         seg = segment.segment(rgb, depth)
         out = predictor(seg["rgb"], seg["depth"], instruction)
         timings["perception_s"] += time.perf_counter() - t
-        pick_px, d_pick = _pixel_depth(out["pick"], depth)
-        place_px, d_place = _pixel_depth(out["place"], depth)
+        pick_px, d_pick = P3.pixel_depth(out["pick"], depth, "the perception module")
+        place_px, d_place = P3.pixel_depth(out["place"], depth, "the perception module")
         pick_w = P3.pixel_to_world(*pick_px, d_pick, size)[0]
         place_w = P3.pixel_to_world(*place_px, d_place, size)[0]
         pick_b = P3.pixel_to_base(*pick_px, d_pick, size)[0]
@@ -231,9 +225,6 @@ def run(command_or_audio: str | os.PathLike, *, seed: int = 0, garment: str | No
         traj = None
         t = time.perf_counter()
         if robot:
-            from .primitives import pick_place_trajectory, tool_path_world
-            from .robot import UnreachableError
-
             try:
                 traj = pick_place_trajectory(pick_w, place_w)
             except UnreachableError as exc:
@@ -261,12 +252,6 @@ def run(command_or_audio: str | os.PathLike, *, seed: int = 0, garment: str | No
         timings["oracle_s"] = time.perf_counter() - t
     timings["total_s"] = time.perf_counter() - t0
     return ep
-
-
-def language_task_garment(task: str) -> str:
-    from .tasks import TASKS
-
-    return TASKS[task].garment
 
 
 def score_against_oracle(ep: Episode) -> tuple[list, dict]:
@@ -366,7 +351,7 @@ def record(ep: Episode) -> dict:
                       "pick_px": r(s["pick_px"], 2), "place_px": r(s["place_px"], 2),
                       "pick_world_m": r(s["pick_world"]), "place_world_m": r(s["place_world"]),
                       "pick_base_m": r(s["pick_base"]), "place_base_m": r(s["place_base"]),
-                      "result": {k: v for k, v in s["result"].items()},
+                      "result": dict(s["result"]),
                       "trajectory": None if tr is None else {
                           "dt_s": tr.dt, "duration_s": float(tr.times[-1]), "q_rad": r(tr.q),
                           "gripper": r(tr.gripper, 0), "segment": [tr.segment_names[k] for k in tr.segment]},
@@ -456,10 +441,7 @@ def cli(argv: list[str]) -> int:
         policy = "oracle" if a.policy == "oracle" else None
         ep = run(source, seed=a.seed, policy=policy, model=a.checkpoint)
         files = write_episode(ep, a.out, html=not a.no_html)
-    except planner.PlanError as exc:
-        print(f"error: {exc}", file=sys.stderr)
-        return 2
-    except (ValueError, FileNotFoundError, RuntimeError, UnreachableError) as exc:
+    except (planner.PlanError, ValueError, FileNotFoundError, RuntimeError, UnreachableError) as exc:
         print(f"error: {exc}", file=sys.stderr)
         return 2
     elapsed = time.perf_counter() - t_start

@@ -133,6 +133,18 @@ def transform(T: np.ndarray, points: np.ndarray) -> np.ndarray:
     return p @ T[:3, :3].T + T[:3, 3]
 
 
+def pixel_depth(uv, depth: np.ndarray, who: str = "a policy") -> tuple[np.ndarray, float]:
+    """A predicted pixel (u, v) and the depth image (H, W) -> (uv (2,) clipped to the image, the depth
+    in metres under it): the first half of section III-D. Non-finite or misshapen pixels raise a
+    ValueError naming `who` returned them."""
+    uv = np.asarray(uv, dtype=np.float64).reshape(-1)
+    if uv.shape != (2,) or not np.all(np.isfinite(uv)):
+        raise ValueError(f"{who} must return finite (u, v) pixels, got {uv.tolist()}")
+    uv = np.clip(uv, 0.0, depth.shape[0] - 1.0)
+    u, v = np.round(uv).astype(int)
+    return uv, float(depth[v, u])
+
+
 def pixel_to_world(u: np.ndarray | float, v: np.ndarray | float, depth: np.ndarray | float,
                    size: int = camera.IMAGE_SIZE) -> np.ndarray:
     """Pixels + depth of a size x size render -> world points (N, 3) (intrinsics, then extrinsics)."""

@@ -25,6 +25,7 @@ from .camera import IMAGE_SIZE, unproject
 from .cloth import Cloth, copy_cloth, keypoint_xy, make_garment, pick_place
 from .dataset import TEST_SEED_BASE, surface_pixel
 from .metrics import SUCCESS_MPD_M, mask_iou, mpd
+from .pixel_to_3d import pixel_depth
 from .rendering import cloth_mask, render
 from .tasks import TASK_NAMES, TASKS, check_task, oracle_action
 
@@ -35,13 +36,8 @@ EVAL_SEED_BASE = TEST_SEED_BASE + 500_000  # episodes of the protocol: test seed
 
 def pixels_to_table(uv, depth: np.ndarray) -> np.ndarray:
     """A pixel (u, v) and the depth image -> the table point (x, y) under it (section III-D)."""
-    uv = np.asarray(uv, dtype=np.float64).reshape(-1)
-    if uv.shape != (2,) or not np.all(np.isfinite(uv)):
-        raise ValueError(f"a policy must return finite (u, v) pixels, got {uv.tolist()}")
-    size = depth.shape[0]
-    uv = np.clip(uv, 0.0, size - 1.0)
-    u, v = np.round(uv).astype(int)
-    return unproject(uv[None], np.array([depth[v, u]]), size)[0, :2]
+    uv, d = pixel_depth(uv, depth, "a policy")
+    return unproject(uv[None], np.array([d]), depth.shape[0])[0, :2]
 
 
 def oracle_policy(get_state: Callable[[], Cloth]) -> Policy:

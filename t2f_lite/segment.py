@@ -90,9 +90,9 @@ def workspace_mask(size: int, half_m: float = WORKSPACE_HALF_M) -> np.ndarray:
         raise ValueError(f"half_m must be a positive number of metres, got {half_m!r}")
     corners = world_to_pixel(np.array([[-half_m, half_m], [half_m, -half_m]]), size)
     (u0, v0), (u1, v1) = corners
-    u = np.arange(size)
-    inside_u = (u >= np.ceil(u0 - 1e-9)) & (u <= np.floor(u1 + 1e-9))
-    inside_v = (u >= np.ceil(v0 - 1e-9)) & (u <= np.floor(v1 + 1e-9))
+    idx = np.arange(size)  # pixel columns and rows alike
+    inside_u = (idx >= np.ceil(u0 - 1e-9)) & (idx <= np.floor(u1 + 1e-9))
+    inside_v = (idx >= np.ceil(v0 - 1e-9)) & (idx <= np.floor(v1 + 1e-9))
     return inside_v[:, None] & inside_u[None, :]
 
 

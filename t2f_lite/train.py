@@ -32,7 +32,7 @@ import torch
 
 from . import language as L
 from .dataset import generate, load_index, load_shard
-from .decoder import argmax_pixel, heatmap_loss, refine_pixel
+from .decoder import action_pixel, heatmap_loss
 from .encoder import batch_rgbd, tokenize_batch
 from .io import load_torch
 from .model import DEFAULT_CONFIG, FORMAT, build_model, save_model, trainable_fraction
@@ -143,8 +143,7 @@ def pixel_errors(model, demos: dict, batch: int = 32) -> dict:
         x = batch_rgbd(demos["rgb"][idx], demos["depth"][idx])
         ids = tokenize_batch([demos["instruction"][i] for i in idx], model.vocab, model.encoder.cfg.max_len)
         lp, lq = model(x, ids)
-        hp, hq = torch.sigmoid(lp), torch.sigmoid(lq)
-        pick, place = refine_pixel(hp, argmax_pixel(hp)), refine_pixel(hq, argmax_pixel(hq))
+        pick, place = action_pixel(torch.sigmoid(lp)), action_pixel(torch.sigmoid(lq))
         ep.append((pick - torch.from_numpy(demos["pick"][idx])).norm(dim=1))
         eq.append((place - torch.from_numpy(demos["place"][idx])).norm(dim=1))
     ep, eq = torch.cat(ep), torch.cat(eq)

@@ -7,7 +7,7 @@ import pytest
 import torch
 import torch.nn.functional as F
 
-from t2f_lite.decoder import CUNDecoder, DetailStem, argmax_pixel, heatmap_loss, refine_pixel
+from t2f_lite.decoder import CUNDecoder, DetailStem, action_pixel, argmax_pixel, heatmap_loss, refine_pixel
 from t2f_lite.fusion import CrossAttentionBranch, Fusion, attention, bidirectional_cross_attention
 
 
@@ -113,6 +113,7 @@ def test_refine_pixel_recovers_a_subpixel_peak():
     uv = argmax_pixel(heat)
     assert (uv - centres).abs().max() <= 0.5
     ref = refine_pixel(heat, uv)
+    assert torch.equal(action_pixel(heat), ref)         # what predict returns
     # inside the image the centroid is within 0.05 px; at a border the window is cut, which biases
     # it inward (here by 1.6 and 1.9 px: still better than nothing, never outside the image)
     assert (ref[[0, 2]] - centres[[0, 2]]).abs().max() < 0.05

@@ -71,3 +71,15 @@ def test_bad_inputs():
         p3.transform(np.eye(4), np.zeros((4, 2)))
     with pytest.raises(ValueError, match="method"):
         p3.calibrate_handeye(np.tile(np.eye(4), (3, 1, 1)), np.tile(np.eye(4), (3, 1, 1)), "magic")
+
+
+def test_pixel_depth_clips_reads_the_depth_and_names_bad_pixels():
+    depth = np.arange(16, dtype=np.float32).reshape(4, 4)
+    uv, d = p3.pixel_depth((1.4, 2.6), depth)
+    assert uv.tolist() == [1.4, 2.6] and d == depth[3, 1]
+    uv, d = p3.pixel_depth((-5.0, 9.0), depth)            # outside the image: clipped to its border
+    assert uv.tolist() == [0.0, 3.0] and d == depth[3, 0]
+    with pytest.raises(ValueError, match="the model must return finite"):
+        p3.pixel_depth((np.nan, 1.0), depth, "the model")
+    with pytest.raises(ValueError, match="a policy must return finite"):
+        p3.pixel_depth((1.0, 2.0, 3.0), depth)
