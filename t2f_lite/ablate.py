@@ -52,13 +52,12 @@ def heldout_demos(n: int = 96, seed: int = 0, size: int = 224) -> dict:
     """n SI and n UT test demonstrations (dataset.make_shard, seed `seed`, size x size px), as
     train.load_demos dicts."""
     from .dataset import make_shard
+    from .train import demos_from_records
 
     out = {}
     for cond in ("SI", "UT"):
         rows = [r for k in range(-(-n // 64)) for r in make_shard(cond, seed, k, min(64, n - 64 * k), size)]
-        out[cond] = {"rgb": np.stack([r["rgb"] for r in rows]), "depth": np.stack([r["depth"] for r in rows]),
-                     "pick": np.stack([r["pick"] for r in rows]), "place": np.stack([r["place"] for r in rows]),
-                     "instruction": [r["instruction"] for r in rows]}
+        out[cond] = demos_from_records(rows)
     return out
 
 

@@ -12,7 +12,10 @@ Splits (section IV-B):
 
 On disk (a folder):
 - shard_00000.npz ...: arrays rgb (K, H, W, 3) uint8, depth (K, H, W) float32, pick (K, 2) and
-  place (K, 2) float32 pixels (u, v); written compressed, to a temp name, then renamed;
+  place (K, 2) float32 pixels (u, v), keypoints (K, N_KEYPOINTS, 2) float32: the pixel of every
+  named keypoint of the garment in garments.keypoint_names order (the pretraining captions of
+  pretrain.py name them; folders made before this array existed load without it); written
+  compressed, to a temp name, then renamed;
 - index.json: {"format": "t2f_lite-demos-1", "image_size", "n", "shards": [{"file", "n"}],
   "demos": [{"shard", "row", "task", "garment", "step", "condition", "instruction", "pick_part",
   "place_part", "seed"}]}, written last (atomically), so a folder with an index is complete.
@@ -30,6 +33,7 @@ import numpy as np
 from . import language as L
 from .camera import CAMERA_HEIGHT_M, IMAGE_SIZE, project
 from .cloth import copy_cloth, make_garment, pick_place
+from .garments import GARMENT_KINDS, keypoint_names
 from .io import atomic_path, write_json
 from .rendering import render
 from .tasks import TASK_NAMES, TASKS, oracle_action, training_plans
@@ -38,6 +42,7 @@ FORMAT = "t2f_lite-demos-1"
 TEST_SEED_BASE = 1_000_000
 SHARD_SIZE = 64
 CONDITIONS = ("train", "SI", "UI", "UT")
+N_KEYPOINTS = max(len(keypoint_names(k)) for k in GARMENT_KINDS)
 
 
 def gaussian_heatmap(uv: np.ndarray, size: int = IMAGE_SIZE, sigma_px: float | None = None) -> np.ndarray:
@@ -72,8 +77,9 @@ def surface_pixel(xy: np.ndarray, depth: np.ndarray) -> np.ndarray:
 def episode(task: str, steps: tuple, seed: int, size: int = IMAGE_SIZE) -> list[dict]:
     """Run the expert through `steps` from garment seed `seed`; one record per step.
 
-    Each record: rgb, depth (the observation before the step), pick / place pixels, the sub-task,
-    and its index. Unseen-task steps are run too (the states after them are real), flagged.
+    Each record: rgb, depth (the observation before the step), pick / place pixels, keypoints
+    (N_KEYPOINTS, 2) pixels of every named keypoint (keypoint_pixels), the sub-task, and its index.
+    Unseen-task steps are run too (the states after them are real), flagged.
     """
     t = TASKS[task]
     cloth = make_garment(t.garment, seed)
@@ -85,8 +91,21 @@ def episode(task: str, steps: tuple, seed: int, size: int = IMAGE_SIZE) -> list[
         pick_px = project(np.array([[pick[0], pick[1], h]]), size)[0][0]
         place_px = surface_pixel(place, depth)
         out.append({"rgb": rgb, "depth": depth, "pick": pick_px.astype(np.float32),
-                    "place": place_px.astype(np.float32), "sub": sub, "step": i})
+                    "place": place_px.astype(np.float32), "keypoints": keypoint_pixels(cloth, size),
+                    "sub": sub, "step": i})
         pick_place(cloth, pick, place)
+    return out
+
+
+def keypoint_pixels(cloth, size: int = IMAGE_SIZE) -> np.ndarray:
+    """The pixels (N_KEYPOINTS, 2) float32 (u, v) of a cloth's named keypoints, in
+    garments.keypoint_names order: each keypoint particle projected at its own height (as the pick
+    pixel is), so a keypoint under a fold lies under the layer that covers it."""
+    names = keypoint_names(cloth.kind)
+    idx = [cloth.keypoints[n] for n in names]
+    pts = np.column_stack([cloth.pos[idx], cloth.height[idx]])
+    out = np.full((N_KEYPOINTS, 2), np.nan, np.float32)
+    out[:len(names)] = project(pts, size)[0]
     return out
 
 
@@ -140,7 +159,8 @@ def _write_shard(args: tuple) -> list[dict]:
         np.savez_compressed(tmp, rgb=np.stack([d["rgb"] for d in demos]),
                             depth=np.stack([d["depth"] for d in demos]),
                             pick=np.stack([d["pick"] for d in demos]),
-                            place=np.stack([d["place"] for d in demos]))
+                            place=np.stack([d["place"] for d in demos]),
+                            keypoints=np.stack([d["keypoints"] for d in demos]))
     return [{"shard": shard, "row": r, "task": d["task"], "garment": d["garment"],
              "step": d["step"], "condition": d["condition"], "instruction": d["instruction"],
              "pick_part": d["sub"].pick, "place_part": d["sub"].place, "seed": d["seed"]}
@@ -210,11 +230,13 @@ def load_index(root: str | os.PathLike) -> dict:
 
 
 def load_shard(root: str | os.PathLike, name: str) -> dict:
-    """Load one shard's arrays; a damaged or truncated shard raises a ValueError naming it."""
+    """Load one shard's arrays (rgb, depth, pick, place, and keypoints when the shard has them); a
+    damaged or truncated shard raises a ValueError naming it."""
     path = Path(root) / name
     try:
         with np.load(path) as z:
-            return {k: z[k] for k in ("rgb", "depth", "pick", "place")}
+            keys = ("rgb", "depth", "pick", "place") + (("keypoints",) if "keypoints" in z.files else ())
+            return {k: z[k] for k in keys}
     except FileNotFoundError:
         raise FileNotFoundError(f"shard {path} is missing") from None
     except (zipfile.BadZipFile, ValueError, KeyError, OSError, EOFError) as exc:

@@ -26,6 +26,11 @@ GELU, added back. Five blocks see about 250 px, a whole garment, so the map can 
 this edge". The stem is instruction-independent and shared by the two decoders (config key
 "context"; 0 = the 12-px stem of the checkpoints made before).
 
+Stated addition (grounding.py, config "grounding", on by default): each decoder also reads its
+branch's grounding map G (B, g, g), the pretrained backbone's patch-phrase score of the segment's
+noun phrase, upsampled to 56 x 56 and concatenated beside the detail map (one more channel of conv2);
+with "gate" the fused tokens are also multiplied by G before conv1.
+
 Eqs. 9-10: Q = sigmoid(phi(F_hat)) (H, W); eqs. 11-12: a = argmax Q (returned as (u, v) pixels,
 u = column, v = row). Stated choice: `predict` then refines the argmax to sub-pixel precision, the
 centroid of Q - min(Q) in a 13 x 13 window around it (`refine_pixel`). The logits live on a 56 x 56
@@ -79,27 +84,43 @@ class DetailStem(nn.Module):
 
 class CUNDecoder(nn.Module):
     """phi of eqs. 9-10: fused tokens (B, P+1, D) and the detail map (B, C_d, 4g, 4g) -> logits
-    (B, H, W). See the module docstring."""
+    (B, H, W). See the module docstring. With ground_channels = 1, forward also takes the branch's
+    grounding map G (B, g, g) in [0, 1] (grounding.py): with gate=True the fused tokens are
+    multiplied by G before the first convolution (a patch the phrase does not point at passes no
+    fused feature); G, upsampled, is concatenated beside the detail map (with gate=False, the
+    default, only this)."""
 
     def __init__(self, dim: int, grid: int, image_size: int, channels: int = 16,
-                 detail_channels: int = 16) -> None:
+                 detail_channels: int = 16, ground_channels: int = 0, gate: bool = False) -> None:
         super().__init__()
         self.grid, self.image_size = grid, image_size
         self.c = channels
+        self.ground_channels = ground_channels
+        self.gate = gate
         self.conv1 = nn.Conv2d(dim, channels, 1)
-        self.conv2 = nn.Conv2d(channels + detail_channels, channels, 1)
+        self.conv2 = nn.Conv2d(channels + detail_channels + ground_channels, channels, 1)
         self.conv3 = nn.Conv2d(channels, channels, 1)
         self.conv4 = nn.Conv2d(channels, 1, 1)
 
-    def forward(self, f_hat: torch.Tensor, detail: torch.Tensor) -> torch.Tensor:
+    def forward(self, f_hat: torch.Tensor, detail: torch.Tensor,
+                ground: torch.Tensor | None = None) -> torch.Tensor:
         b, n, d = f_hat.shape
         if n != self.grid * self.grid + 1:
             raise ValueError(f"CUNDecoder: expected {self.grid * self.grid + 1} tokens (t_o + patches), "
                              f"got {n}")
+        if (ground is not None) != bool(self.ground_channels):
+            raise ValueError(f"CUNDecoder: built with ground_channels={self.ground_channels}, "
+                             f"called {'with' if ground is not None else 'without'} a grounding map")
         x = f_hat[:, 1:].transpose(1, 2).reshape(b, d, self.grid, self.grid)   # (B, D, g, g)
+        if ground is not None and self.gate:
+            x = x * ground.unsqueeze(1)             # the fused tokens count only where G points
         x = F.gelu(self.conv1(x))
         x = F.interpolate(x, size=detail.shape[-2:], mode="bilinear", align_corners=False)
-        x = F.gelu(self.conv2(torch.cat([x, detail], 1)))                       # (B, C, 4g, 4g)
+        extra = [detail]
+        if ground is not None:                                                  # (B, g, g) -> (B, 1, 4g, 4g)
+            extra.append(F.interpolate(ground.unsqueeze(1), size=detail.shape[-2:], mode="bilinear",
+                                       align_corners=False))
+        x = F.gelu(self.conv2(torch.cat([x, *extra], 1)))                       # (B, C, 4g, 4g)
         x = self.conv4(F.gelu(self.conv3(x)))                                   # (B, 1, 4g, 4g)
         x = F.interpolate(x, size=(self.image_size, self.image_size), mode="bilinear",
                           align_corners=False)

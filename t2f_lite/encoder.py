@@ -16,10 +16,13 @@
   ablation, plus `dense_phrase_loss`, a patch-phrase sigmoid term.
 
 Pretraining pairs (pretrain.py), a stated choice: they are made from the *training* demonstrations
-of dataset.py only, i.e. seen-task steps in seen wording. A caption is built from seen phrasings
-only: language.PARTS[part]["seen"], GARMENT_WORDS[garment]["seen"] and the words "the" / "of" of the
-seen templates. Unseen synonyms and unseen-task pick/place combinations never appear in pretraining
-(unseen words are not even in the vocabulary; `pretrain.caption_words_are_seen` checks every caption).
+of dataset.py only, i.e. images of seen-task steps. A caption is built from seen phrasings only:
+language.PARTS[part]["seen"], GARMENT_WORDS[garment]["seen"] and the words "the" / "of" / "'s" of the
+seen templates. Part captions name the image's pick and place parts and, by default, other named
+keypoints of the garment (an arguable choice, stated in pretrain.py: "the left sleeve" is described
+although no training step picks it). Unseen synonyms and unseen-task pick/place combinations never
+appear in pretraining: a caption names one part and is never an instruction (unseen words are not even
+in the vocabulary; `pretrain.caption_words_are_seen` checks every caption).
 
 Shapes: B batch, P patches, T tokens, D width.
 """

@@ -1,6 +1,7 @@
 """The visual perception module M_V assembled (paper section III-C, Figure 3): frozen SigLIP-lite with
 DoRA on the query and value projections of every attention layer, the fusion of eqs. 2-8 and the two
-CUN decoders of eqs. 9-12; `predict` is the policy the evaluation protocol calls.
+CUN decoders of eqs. 9-12 (which also read the backbone's grounding maps, grounding.py, a stated
+addition); `predict` is the policy the evaluation protocol calls.
 
 A checkpoint (save_model / load_model) is a plain dict loadable with torch.load(weights_only=True):
 {"format": FORMAT, "config": {...}, "state_dict": {...}, "meta": {...}}; the config is enough to
@@ -21,13 +22,15 @@ from . import language as L
 from .decoder import CUNDecoder, DetailStem, action_pixel
 from .encoder import EncoderConfig, SigLIPLite, batch_rgbd, tokenize_batch
 from .fusion import Fusion
+from .grounding import caption_word_mask, grounding_map, phrase_ids
 from .io import load_torch, save_torch
 from .peft import inject_adapters, trainable_parameters
 
 FORMAT = "t2f_lite.perception/1"
 SHIPPED = Path(__file__).resolve().parent / "assets" / "perception.pt"
 DEFAULT_CONFIG = {"encoder": EncoderConfig().to_dict(), "peft": "dora", "r": 4, "alpha": 8.0,
-                  "fusion": "cross", "d_h": 16, "channels": 16, "context": 5}
+                  "fusion": "cross", "d_h": 16, "channels": 16, "context": 5, "grounding": True,
+                  "gate": False, "grounding_loss": 1.0}
 
 
 def segment_masks(ids: torch.Tensor, and_id: int) -> tuple[torch.Tensor, torch.Tensor]:
@@ -45,7 +48,8 @@ def segment_masks(ids: torch.Tensor, and_id: int) -> tuple[torch.Tensor, torch.T
 class PerceptionModel(nn.Module):
     """encoder (SigLIPLite), fusion (Fusion), detail stem and decoders pick / place (CUNDecoder).
 
-    forward(x (B, 4, H, W), ids (B, T)) -> (logit_pick (B, H, W), logit_place (B, H, W)).
+    forward(x (B, 4, H, W), ids (B, T)) -> (logit_pick (B, H, W), logit_place (B, H, W)) [and, with
+    return_grounding, the grounding maps {"pick", "place"} (B, g, g) or None].
     """
 
     def __init__(self, config: dict) -> None:
@@ -63,20 +67,42 @@ class PerceptionModel(nn.Module):
         self.and_id = self.vocab.index(L.AND)
         self.fusion = Fusion(enc.dim, config["d_h"], config["fusion"])
         self.detail = DetailStem(4, config["channels"], config.get("context", 0))
+        self.grounding = bool(config.get("grounding", False))
+        g = int(self.grounding)
+        gate = bool(config.get("gate", False))
         self.pick_decoder = CUNDecoder(enc.dim, self.encoder.grid, enc.image_size, config["channels"],
-                                       config["channels"])
+                                       config["channels"], g, gate)
         self.place_decoder = CUNDecoder(enc.dim, self.encoder.grid, enc.image_size, config["channels"],
-                                        config["channels"])
+                                        config["channels"], g, gate)
+        self.register_buffer("caption_words", caption_word_mask(self.vocab), persistent=False)
 
     def features(self, x: torch.Tensor, ids: torch.Tensor, return_weights: bool = False):
-        f_l, f_o = self.encoder(x, ids)                                     # eq. 1
+        """Eqs. 1-8: (F_hat_pick, F_hat_place) (B, P+1, D) [, attention weights]; with the grounding
+        option also the grounding maps {"pick", "place"} (B, g, g) as the last element."""
         pick_mask, place_mask = segment_masks(ids, self.and_id)
-        return self.fusion(f_o, f_l, pick_mask, place_mask, return_weights)
+        f_o = self.encoder.encode_image(x)                                  # eq. 1, image
+        if not self.grounding:
+            f_l = self.encoder.encode_text(ids)                             # eq. 1, text
+            return self.fusion(f_o, f_l, pick_mask, place_mask, return_weights)
+        # one text-tower pass for the instruction and the two noun phrases (rows are independent)
+        b = ids.shape[0]
+        pids = torch.cat([phrase_ids(ids, m, self.caption_words) for m in (pick_mask, place_mask)])
+        f_all = self.encoder.encode_text(torch.cat([ids, pids]))            # (3B, T, D)
+        fused = self.fusion(f_o, f_all[:b], pick_mask, place_mask, return_weights)
+        g_pick, g_place = grounding_map(self.encoder, f_o, pids, f_all[b:]).chunk(2)
+        return (*fused, {"pick": g_pick, "place": g_place})
 
-    def forward(self, x: torch.Tensor, ids: torch.Tensor):
-        f_pick, f_place = self.features(x, ids)
+    def forward(self, x: torch.Tensor, ids: torch.Tensor, return_grounding: bool = False):
+        out = self.features(x, ids)
         detail = self.detail(x)
-        return self.pick_decoder(f_pick, detail), self.place_decoder(f_place, detail)
+        if not self.grounding:
+            f_pick, f_place = out
+            logits = self.pick_decoder(f_pick, detail), self.place_decoder(f_place, detail)
+            return (*logits, None) if return_grounding else logits
+        f_pick, f_place, ground = out
+        logits = (self.pick_decoder(f_pick, detail, ground["pick"]),
+                  self.place_decoder(f_place, detail, ground["place"]))
+        return (*logits, ground) if return_grounding else logits
 
 
 def build_model(config: dict | None = None, backbone: dict | None = None, seed: int = 0) -> PerceptionModel:
@@ -116,8 +142,9 @@ def load_model(path: str | os.PathLike | None = None) -> PerceptionModel:
     ckpt = load_torch(path)
     if not isinstance(ckpt, dict) or ckpt.get("format") != FORMAT:
         raise ValueError(f"{path} is not a t2f_lite perception checkpoint (expected format {FORMAT!r})")
-    # checkpoints written before the context blocks existed have no "context" key: a 12-px stem
-    model = build_model({"context": 0, **ckpt["config"]})
+    # checkpoints written before the context blocks / grounding maps existed have no "context" /
+    # "grounding" key: a 12-px stem, no grounding maps
+    model = build_model({"context": 0, "grounding": False, **ckpt["config"]})
     try:
         model.load_state_dict(ckpt["state_dict"])
     except RuntimeError as exc:
@@ -152,6 +179,7 @@ def predict(model: PerceptionModel, rgb: np.ndarray, depth: np.ndarray, instruct
     model.eval()
     x = batch_rgbd(rgb[None], depth[None])
     ids = tokenize_batch([instruction], model.vocab, model.encoder.cfg.max_len)
+    ids = ids[:, :max(1, int((ids != 0).sum()))]   # drop the trailing [PAD] columns: masked anyway
     lp, lq = model(x, ids)
     hp, hq = torch.sigmoid(lp), torch.sigmoid(lq)
     pick, place = action_pixel(hp)[0], action_pixel(hq)[0]

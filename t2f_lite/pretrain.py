@@ -10,11 +10,20 @@ The pairs (a stated choice; see encoder.py): every image is a TRAINING demonstra
 phrasings only:
 - a global caption "the <garment>" (a seen garment noun), paired with the whole image; in a batch,
   images of the same garment kind count as positives of each other (the SigLIP / CLIP loss);
-- two dense part captions "the <part> of the <garment>" (a seen phrasing of the demonstration's pick
-  part and of its place part), paired with the patches around the part's pixel (the pick pixel and the
-  place pixel): the patch-phrase term of encoder.dense_phrase_loss, which teaches "top left corner".
-No unseen synonym, no unseen template, no unseen-task pick/place pairing: the captions name parts one
-at a time and never form an instruction; `caption_words_are_seen` checks every caption made.
+- dense part captions "the <part> of the <garment>" / "the <garment>'s <part>" / "the <part>" (seen
+  phrasings), each paired with the patches around its keypoint's pixel: the patch-phrase term of
+  encoder.dense_phrase_loss, which teaches where "the top left corner" is. With `captions="keypoints"`
+  (the default) an image's part captions are its demonstration's pick part, its place part and
+  N_EXTRA_PARTS other named keypoints of the garment drawn at random (their pixels are stored in the
+  dataset, dataset.keypoint_pixels); with `captions="steps"` only the pick and place parts (as the
+  backbones made before the keypoint captions, which used the first caption form only).
+An ARGUABLE CHOICE, stated here and beside the results (README "Data splits"): with "keypoints" the
+backbone is told where every part of a training image is, including parts that no training step
+picks or places, e.g. "the left sleeve" (only the unseen TSF step picks it) and "the right waist"
+(only the unseen TF step places on it). That is the kind of knowledge SigLIP2 brings from web-scale
+captions in the paper; it is a description of one part, never an action. No unseen synonym, no unseen
+template and no pick/place pairing appears: a caption names one part, never forms an instruction, and
+`caption_words_are_seen` checks every caption made.
 
 Checkpoints: `--out` (default runs/siglip_lite.pt) is written atomically every `--save-every` steps and
 at the end: {"format", "config", "state_dict", "optimizer", "step", "loss_kind", "seed", "elapsed_s",
@@ -34,11 +43,15 @@ import torch
 from . import language as L
 from .encoder import EncoderConfig, SigLIPLite, batch_rgbd, dense_phrase_loss, patch_targets, \
     sigmoid_loss, softmax_loss, tokenize_batch
+from .garments import keypoint_names
 from .io import load_torch, save_torch
 
 FORMAT = "t2f_lite.siglip_lite/1"
 GARMENTS = ("towel", "tshirt", "trousers")
 SEEN_WORDS = set(L.seen_lexicon())
+CAPTIONS = ("keypoints", "steps")
+N_EXTRA_PARTS = 3
+PART_FORMS = ("the {part} of the {noun}", "the {noun}'s {part}", "the {part}")
 
 
 def caption_words_are_seen(text: str) -> bool:
@@ -50,29 +63,54 @@ def _choose(options, rng: np.random.Generator) -> str:
     return options[int(rng.integers(len(options)))]
 
 
+def part_caption(part: str, noun: str, rng: np.random.Generator) -> str:
+    """A seen-wording caption of one part of a garment, e.g. "the upper left corner of the towel"."""
+    return _choose(PART_FORMS, rng).format(part=_choose(L.PARTS[part]["seen"], rng), noun=noun)
+
+
 def make_captions(garments: list[str], pick_parts: list[str], place_parts: list[str],
-                  rng: np.random.Generator) -> tuple[list[str], list[str], list[str]]:
-    """Seen-wording captions for a batch: (global, pick-part, place-part) lists of strings."""
-    glob, pick, place = [], [], []
-    for g, p, q in zip(garments, pick_parts, place_parts):
+                  rng: np.random.Generator, extra_parts: list[list[str]] | None = None
+                  ) -> tuple[list[str], ...]:
+    """Seen-wording captions for a batch of B images: (global, pick-part, place-part, extra 1, ...,
+    extra k) lists of B strings; extra_parts (B lists of k part names) adds k part captions per image."""
+    k = len(extra_parts[0]) if extra_parts else 0
+    glob, parts = [], [[] for _ in range(2 + k)]
+    for i, (g, p, q) in enumerate(zip(garments, pick_parts, place_parts)):
         noun = _choose(L.GARMENT_WORDS[g]["seen"], rng)
         glob.append(f"the {noun}")
-        pick.append(f"the {_choose(L.PARTS[p]['seen'], rng)} of the {noun}")
-        place.append(f"the {_choose(L.PARTS[q]['seen'], rng)} of the {noun}")
-    for c in glob + pick + place:
+        for j, part in enumerate([p, q] + (list(extra_parts[i]) if k else [])):
+            parts[j].append(part_caption(part, noun, rng))
+    for c in glob + [c for cs in parts for c in cs]:
         if not caption_words_are_seen(c):          # a guard, never expected to fire
             raise AssertionError(f"pretraining caption with an unseen word: {c!r}")
-    return glob, pick, place
+    return (glob, *parts)
 
 
-def pretrain_loss(enc: SigLIPLite, x: torch.Tensor, glob: list[str], pick: list[str], place: list[str],
-                  pick_uv: torch.Tensor, place_uv: torch.Tensor, garment_ids: torch.Tensor,
-                  kind: str = "sigmoid") -> tuple[torch.Tensor, dict]:
-    """Global image-caption loss + dense patch-phrase loss for a batch x (B, 4, H, W)."""
+def extra_keypoints(garments: list[str], pick_parts: list[str], place_parts: list[str],
+                    keypoints: np.ndarray, k: int, rng: np.random.Generator
+                    ) -> tuple[list[list[str]], np.ndarray]:
+    """For captions="keypoints": per image, k named keypoints of its garment other than the pick and
+    place parts, drawn without replacement, and their pixels. keypoints (B, N_KEYPOINTS, 2) in
+    garments.keypoint_names order -> (B lists of k names, (B, k, 2) float32 pixels)."""
+    names, uv = [], np.empty((len(garments), k, 2), np.float32)
+    for i, (g, p, q) in enumerate(zip(garments, pick_parts, place_parts)):
+        kp = keypoint_names(g)
+        others = [j for j, n in enumerate(kp) if n not in (p, q)]
+        pick = rng.choice(len(others), size=k, replace=False)
+        names.append([kp[others[j]] for j in pick])
+        uv[i] = keypoints[i, [others[j] for j in pick]]
+    return names, uv
+
+
+def pretrain_loss(enc: SigLIPLite, x: torch.Tensor, glob: list[str], parts: list[list[str]],
+                  uv: torch.Tensor, garment_ids: torch.Tensor, kind: str = "sigmoid"
+                  ) -> tuple[torch.Tensor, dict]:
+    """Global image-caption loss + dense patch-phrase loss for a batch x (B, 4, H, W): glob B global
+    captions, parts K lists of B part captions, uv (B, K, 2) the parts' pixels."""
     cfg = enc.cfg
     f_o = enc.encode_image(x)                                                  # (B, P, D)
     ids_g = tokenize_batch(glob, enc_vocab(), cfg.max_len)
-    ids_p = tokenize_batch(pick + place, enc_vocab(), cfg.max_len)
+    ids_p = tokenize_batch([c for cs in parts for c in cs], enc_vocab(), cfg.max_len)
     img = enc.image_embedding(f_o)
     txt = enc.text_embedding(enc.encode_text(ids_g), ids_g)
     same = garment_ids[:, None] == garment_ids[None, :]
@@ -82,10 +120,10 @@ def pretrain_loss(enc: SigLIPLite, x: torch.Tensor, glob: list[str], pick: list[
         g_loss = softmax_loss(img, txt, enc.logit_scale, same)
     else:
         raise ValueError(f"loss must be 'sigmoid' or 'softmax', got {kind!r}")
-    b = len(x)
-    ph = enc.text_embedding(enc.encode_text(ids_p), ids_p)                      # (2B, E)
-    ph = torch.stack([ph[:b], ph[b:]], 1)                                      # (B, 2, E)
-    target = patch_targets(torch.stack([pick_uv, place_uv], 1), enc.grid, cfg.patch)   # (B, 2, P)
+    b, k = len(x), len(parts)
+    ph = enc.text_embedding(enc.encode_text(ids_p), ids_p)                      # (K B, E)
+    ph = ph.view(k, b, -1).transpose(0, 1)                                     # (B, K, E)
+    target = patch_targets(uv, enc.grid, cfg.patch)                            # (B, K, P)
     d_loss = dense_phrase_loss(enc.patch_embedding(f_o), ph, target, enc.dense_scale, enc.dense_bias,
                                kind)
     return g_loss + d_loss, {"global": float(g_loss.detach()), "dense": float(d_loss.detach())}
@@ -104,13 +142,19 @@ def enc_vocab() -> list[str]:
 def run(demos: dict, out: str | os.PathLike, steps: int | None = None, minutes: float | None = None,
         seed: int = 0, loss: str = "sigmoid", batch: int = 32, lr: float = 1e-3,
         config: EncoderConfig | None = None, save_every: int = 50, progress: bool = True,
-        threads: int = 2) -> dict:
+        threads: int = 2, captions: str = "keypoints") -> dict:
     """Pretrain (or resume) SigLIP-lite on in-memory demonstrations (train.load_demos); returns the
-    final checkpoint dict (also written to `out`)."""
+    final checkpoint dict (also written to `out`). captions: "keypoints" or "steps" (module docstring)."""
     from .train import progress_bar
 
     if steps is None and minutes is None:
         raise ValueError("give --steps or --minutes (or both: whichever ends first)")
+    if captions not in CAPTIONS:
+        raise ValueError(f"captions must be one of {CAPTIONS}, got {captions!r}")
+    if captions == "keypoints" and "keypoints" not in demos:
+        raise ValueError("captions='keypoints' needs the keypoint pixels of the demonstrations, and these "
+                         "have none (a folder made before they were stored): regenerate it with "
+                         "`python -m t2f_lite dataset`, or pretrain with captions='steps'")
     torch.set_num_threads(threads)
     out = Path(out)
     torch.manual_seed(seed)
@@ -121,9 +165,10 @@ def run(demos: dict, out: str | os.PathLike, steps: int | None = None, minutes: 
         ck = load_torch(out)
         if ck.get("format") != FORMAT:
             raise ValueError(f"{out} exists and is not a SigLIP-lite checkpoint; choose another --out")
-        if ck["loss_kind"] != loss or ck["seed"] != seed:
-            raise ValueError(f"{out} was pretrained with loss={ck['loss_kind']} seed={ck['seed']}; "
-                             f"resuming with loss={loss} seed={seed} would mix runs")
+        done = (ck["loss_kind"], ck["seed"], ck.get("captions", "steps"))
+        if done != (loss, seed, captions):
+            raise ValueError(f"{out} was pretrained with loss={done[0]} seed={done[1]} captions={done[2]}; "
+                             f"resuming with loss={loss} seed={seed} captions={captions} would mix runs")
         enc = SigLIPLite(EncoderConfig(**ck["config"]))
         enc.load_state_dict(ck["state_dict"])
         opt = torch.optim.AdamW(enc.parameters(), lr=lr, weight_decay=1e-4)
@@ -137,6 +182,7 @@ def run(demos: dict, out: str | os.PathLike, steps: int | None = None, minutes: 
     def checkpoint() -> dict:
         ck = {"format": FORMAT, "config": enc.cfg.to_dict(), "state_dict": enc.state_dict(),
               "optimizer": opt.state_dict(), "step": step, "loss_kind": loss, "seed": seed,
+              "captions": captions,
               "elapsed_s": time.perf_counter() - t0, "history": history}
         save_torch(out, ck)
         return ck
@@ -147,12 +193,16 @@ def run(demos: dict, out: str | os.PathLike, steps: int | None = None, minutes: 
         rng = np.random.default_rng([seed, step, 1])
         idx = np.sort(rng.choice(n, size=min(batch, n), replace=False))
         x = batch_rgbd(demos["rgb"][idx], demos["depth"][idx])
-        glob, pick, place = make_captions([demos["garment"][i] for i in idx],
-                                          [demos["pick_part"][i] for i in idx],
-                                          [demos["place_part"][i] for i in idx], rng)
-        l, parts = pretrain_loss(enc, x, glob, pick, place, torch.from_numpy(demos["pick"][idx]),
-                                 torch.from_numpy(demos["place"][idx]),
-                                 torch.tensor([gid[demos["garment"][i]] for i in idx]), loss)
+        gs = [demos["garment"][i] for i in idx]
+        ps, qs = [demos["pick_part"][i] for i in idx], [demos["place_part"][i] for i in idx]
+        uv = np.stack([demos["pick"][idx], demos["place"][idx]], 1)             # (B, 2, 2)
+        extra = None
+        if captions == "keypoints":
+            extra, extra_uv = extra_keypoints(gs, ps, qs, demos["keypoints"][idx], N_EXTRA_PARTS, rng)
+            uv = np.concatenate([uv, extra_uv], 1)                              # (B, 2 + k, 2)
+        glob, *parts = make_captions(gs, ps, qs, rng, extra)
+        l, parts = pretrain_loss(enc, x, glob, parts, torch.from_numpy(uv),
+                                 torch.tensor([gid[g] for g in gs]), loss)
         opt.zero_grad(set_to_none=True)
         l.backward()
         opt.step()
@@ -191,6 +241,8 @@ def cli(argv: list[str]) -> int:
     ap.add_argument("--save-every", type=int, default=50)
     ap.add_argument("--max-demos", type=int, default=None, help="use only the first N demonstrations")
     ap.add_argument("--threads", type=int, default=2, help="torch threads (1 is faster on a busy machine)")
+    ap.add_argument("--captions", default="keypoints", choices=CAPTIONS,
+                    help="part captions: every keypoint (default) or only the steps' pick and place parts")
     a = ap.parse_args(argv)
     if a.steps is None and a.minutes is None:
         a.minutes = 5.0
@@ -199,7 +251,7 @@ def cli(argv: list[str]) -> int:
     demos = load_demos(root, a.max_demos)
     print(f"loaded {len(demos['rgb'])} demonstrations from {root} in {time.perf_counter() - t0:.1f} s")
     ck = run(demos, a.out, a.steps, a.minutes, a.seed, a.loss, a.batch, a.lr, save_every=a.save_every,
-             threads=a.threads)
+             threads=a.threads, captions=a.captions)
     last = ck["history"][-1] if ck["history"] else [0, float("nan"), float("nan"), float("nan")]
     print(f"pretrained SigLIP-lite ({a.loss}) for {ck['step']} steps in {ck['elapsed_s']:.0f} s: "
           f"loss {last[1]:.4f} (global {last[2]:.4f}, dense {last[3]:.4f}) -> {a.out}")

@@ -2,7 +2,8 @@
 default) + fusion + CUN decoders, Adam, the BCE heatmap loss of eq. 14.
 
 `python -m t2f_lite train [--data DIR] [--n N] [--minutes M] [--epochs E] [--steps S] [--seed S]
-[--peft dora|lora|ia3|none|full] [--fusion cross|transformer] [--backbone PATH|random] [--out PATH]`
+[--peft dora|lora|ia3|none|full] [--fusion cross|transformer] [--no-grounding] [--gate]
+[--grounding-loss W] [--backbone PATH|random] [--out PATH]`
 
 - Data: the training demonstrations of dataset.py (seen tasks, seen wording), generated into
   runs/demos_train_<n>_<seed> when --data is not given, then held in memory (load_demos).
@@ -10,6 +11,10 @@ default) + fusion + CUN decoders, Adam, the BCE heatmap loss of eq. 14.
   part, garment) (language.instruction(..., "seen")): more seen phrasings per image, same tasks.
   Word dropout: each word other than "and" becomes [UNK] with probability 0.1, so the model learns
   to ground an instruction from the words it knows (unseen words are [UNK] at test time).
+- Loss: eq. 14 (decoder.heatmap_loss) plus, for models with grounding maps, grounding_loss times
+  the config's "grounding_loss" weight (default 1): the BCE of the maps G_pick / G_place against the
+  soft patch labels at the pick / place pixels, which keeps the maps grounded while the DoRA adapters
+  train (grounding.py, with the measurements).
 - Optimiser: Adam, lr 1e-3 (the paper: 1e-4 for 100 epochs on a GPU; a CPU budget of minutes needs
   a larger step), batch 16 as in the paper, cosine decay over the run (by step with --steps /
   --epochs, by wall-clock time with --minutes only).
@@ -31,7 +36,7 @@ import numpy as np
 import torch
 
 from . import language as L
-from .dataset import generate, load_index, load_shard
+from .dataset import N_KEYPOINTS, generate, load_index, load_shard
 from .decoder import action_pixel, heatmap_loss
 from .encoder import batch_rgbd, tokenize_batch
 from .io import load_torch
@@ -67,29 +72,48 @@ def ensure_demos(data: str | None, n: int, seed: int, condition: str = "train") 
 
 def load_demos(root: str | os.PathLike, max_n: int | None = None) -> dict:
     """All demonstrations of a folder in memory: {"rgb" (N, H, W, 3) uint8, "depth" (N, H, W) float32,
-    "pick", "place" (N, 2) float32, "garment", "pick_part", "place_part", "instruction", "task":
-    lists}. The arrays are allocated once and filled shard by shard (peak memory = the arrays: about
-    0.35 MB per demonstration at 224 px)."""
+    "pick", "place" (N, 2) float32, "keypoints" (N, N_KEYPOINTS, 2) float32 (only if every shard
+    has them), "garment", "pick_part", "place_part", "instruction", "task": lists}. The arrays are
+    allocated once and filled shard by shard (peak memory = the arrays: about 0.35 MB per
+    demonstration at 224 px)."""
     index = load_index(root)
     total = sum(int(s["n"]) for s in index["shards"])
     k = total if max_n is None else min(int(max_n), total)
     size = int(index["image_size"])
     out = {"rgb": np.empty((k, size, size, 3), np.uint8), "depth": np.empty((k, size, size), np.float32),
-           "pick": np.empty((k, 2), np.float32), "place": np.empty((k, 2), np.float32)}
+           "pick": np.empty((k, 2), np.float32), "place": np.empty((k, 2), np.float32),
+           "keypoints": np.full((k, N_KEYPOINTS, 2), np.nan, np.float32)}
+    has_keypoints = True
     count = 0
     for s in index["shards"]:
         if count >= k:
             break
         arr = load_shard(root, s["file"])
         m = min(len(arr["rgb"]), k - count)
-        for key in ("rgb", "depth", "pick", "place"):
+        has_keypoints = has_keypoints and "keypoints" in arr
+        for key in ("rgb", "depth", "pick", "place") + (("keypoints",) if has_keypoints else ()):
             out[key][count:count + m] = arr[key][:m]
         count += m
+    if not has_keypoints:
+        del out["keypoints"]
     if count != k:
         raise ValueError(f"{root}: the shards hold {count} demonstrations, the index promises {k}")
     demos = index["demos"][:k]
     for key in ("garment", "pick_part", "place_part", "instruction", "task", "condition"):
         out[key] = [d[key] for d in demos]
+    return out
+
+
+def demos_from_records(records: list[dict]) -> dict:
+    """The load_demos dictionary of in-memory records (dataset.make_shard / dataset.episode with
+    the sub-task and metadata filled in): for notebooks and tests that make a few demonstrations."""
+    out = {"rgb": np.stack([r["rgb"] for r in records]), "depth": np.stack([r["depth"] for r in records])}
+    for key in ("pick", "place", "keypoints"):
+        out[key] = np.stack([r[key] for r in records]).astype(np.float32)
+    out["pick_part"] = [r["sub"].pick for r in records]
+    out["place_part"] = [r["sub"].place for r in records]
+    for key in ("garment", "instruction", "task", "condition"):
+        out[key] = [r[key] for r in records]
     return out
 
 
@@ -117,6 +141,20 @@ def word_dropout(ids: torch.Tensor, and_id: int, p: float, rng: np.random.Genera
         return ids
     drop = torch.from_numpy(rng.random(tuple(ids.shape)) < p) & (ids != 0) & (ids != and_id)
     return ids.masked_fill(drop, 1)
+
+
+def grounding_loss(model, ground: dict, pick: np.ndarray, place: np.ndarray) -> torch.Tensor:
+    """Keeps the grounding maps grounded while the adapters train (config "grounding_loss" weight):
+    the BCE, averaged over patches and both branches, of G_pick / G_place (B, g, g) against the
+    pretraining's soft patch labels at the demonstration's pick / place pixels (B, 2)."""
+    from .encoder import patch_targets
+
+    enc = model.encoder
+    total = 0.0
+    for g, uv in ((ground["pick"], pick), (ground["place"], place)):
+        target = patch_targets(torch.from_numpy(np.asarray(uv, np.float32)), enc.grid, enc.cfg.patch)
+        total = total + torch.nn.functional.binary_cross_entropy(g.flatten(1).clamp(1e-6, 1 - 1e-6), target)
+    return total / 2
 
 
 def make_batch(model, demos: dict, idx: np.ndarray, rng: np.random.Generator, unk_prob: float = UNK_PROB,
@@ -205,6 +243,7 @@ def run(demos: dict, out: str | os.PathLike, config: dict | None = None, backbon
             return step / steps
         return (time.perf_counter() - t0) / (60 * minutes)
 
+    g_weight = float(model.config.get("grounding_loss", 0.0))
     model.train()
     while (steps is None or step < steps) and (minutes is None or time.perf_counter() - t0 < 60 * minutes):
         f = min(max(fraction(), 0.0), 1.0)
@@ -213,8 +252,10 @@ def run(demos: dict, out: str | os.PathLike, config: dict | None = None, backbon
         rng = np.random.default_rng([seed, step, 2])
         idx = np.sort(rng.choice(n, size=min(batch, n), replace=False))
         x, ids, gp, gq = make_batch(model, demos, idx, rng)
-        lp, lq = model(x, ids)
+        lp, lq, ground = model(x, ids, return_grounding=True)
         loss = heatmap_loss(lp, lq, gp, gq)
+        if ground is not None and g_weight > 0:
+            loss = loss + g_weight * grounding_loss(model, ground, demos["pick"][idx], demos["place"][idx])
         opt.zero_grad(set_to_none=True)
         loss.backward()
         opt.step()
@@ -245,6 +286,12 @@ def cli(argv: list[str]) -> int:
     ap.add_argument("--lr", type=float, default=1e-3)
     ap.add_argument("--peft", default="dora", choices=("dora", "lora", "ia3", "none", "full"))
     ap.add_argument("--fusion", default="cross", choices=("cross", "transformer"))
+    ap.add_argument("--no-grounding", action="store_true",
+                    help="decoders without the backbone's grounding maps (grounding.py)")
+    ap.add_argument("--gate", action="store_true",
+                    help="multiply the fused tokens by the grounding map before the decoders")
+    ap.add_argument("--grounding-loss", type=float, default=DEFAULT_CONFIG["grounding_loss"],
+                    help="weight of the loss that keeps the grounding maps on the pick / place pixels")
     ap.add_argument("--backbone", default="runs/siglip_lite.pt", help="pretrained SigLIP-lite or 'random'")
     ap.add_argument("--out", default="runs/perception.pt")
     ap.add_argument("--save-every", type=int, default=200)
@@ -260,7 +307,8 @@ def cli(argv: list[str]) -> int:
         steps = int(math.ceil(a.epochs * len(demos["rgb"]) / a.batch))
     if steps is None and a.minutes is None:
         a.minutes = 10.0
-    config = {"peft": a.peft, "fusion": a.fusion}
+    config = {"peft": a.peft, "fusion": a.fusion, "grounding": not a.no_grounding, "gate": a.gate,
+              "grounding_loss": a.grounding_loss}
     if a.backbone == "random":
         backbone = None
     else:

@@ -6,7 +6,7 @@ import pytest
 
 from t2f_lite import language as L
 from t2f_lite.camera import unproject
-from t2f_lite.dataset import DemoDataset, gaussian_heatmap, generate, load_shard, make_shard
+from t2f_lite.dataset import N_KEYPOINTS, DemoDataset, gaussian_heatmap, generate, load_shard, make_shard
 from t2f_lite.protocol import evaluate, oracle_policy, random_policy, stateful
 from t2f_lite.tasks import TASKS, unseen_combinations
 
@@ -45,7 +45,27 @@ def test_generate_and_load(tmp_path):
     for i in (0, 63, 64, 65):
         assert np.array_equal(mem["rgb"][i], ds[i]["rgb"]) and np.allclose(mem["pick"][i], ds[i]["pick"])
         assert mem["instruction"][i] == ds.demos[i]["instruction"]
-    assert len(load_demos(tmp_path)["rgb"]) == 70
+    mem_all = load_demos(tmp_path)
+    assert len(mem_all["rgb"]) == 70 and mem_all["keypoints"].shape[1:] == (N_KEYPOINTS, 2)
+    # keypoint pixels: every named keypoint of the garment, the pick part's one is the pick pixel
+    from t2f_lite.garments import keypoint_names
+
+    for i in (0, 40, 69):
+        meta = ds.demos[i]
+        names = keypoint_names(meta["garment"])
+        assert np.allclose(mem_all["keypoints"][i, names.index(meta["pick_part"])], mem_all["pick"][i])
+        assert np.all(np.isfinite(mem_all["keypoints"][i, :len(names)]))
+    # a folder made before the keypoints were stored loads without them
+    import zipfile
+
+    old = tmp_path / "old"
+    old.mkdir()
+    (old / "index.json").write_text((tmp_path / "index.json").read_text())
+    for s in index["shards"]:
+        with np.load(tmp_path / s["file"]) as z:
+            np.savez(old / s["file"], **{k: z[k] for k in ("rgb", "depth", "pick", "place")})
+    assert "keypoints" not in load_demos(old) and "keypoints" not in load_shard(old, "shard_00000.npz")
+    assert zipfile.is_zipfile(old / "shard_00000.npz")
 
 
 def test_damaged_shard_is_named(tmp_path):

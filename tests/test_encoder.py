@@ -131,17 +131,50 @@ def test_pretraining_captions_use_seen_words_only():
                 assert " and " not in f" {c} "                # a caption is never an instruction
 
 
+def test_keypoint_captions_name_other_parts_at_their_pixels():
+    from t2f_lite.garments import keypoint_names
+
+    rng = np.random.default_rng(3)
+    kp = np.arange(2 * 9 * 2, dtype=np.float32).reshape(2, 9, 2)
+    names, uv = pretrain.extra_keypoints(["tshirt", "towel"], ["right_sleeve", "top_left"],
+                                         ["centre", "bottom_left"], kp, 3, rng)
+    assert uv.shape == (2, 3, 2)
+    for i, (g, p, q) in enumerate([("tshirt", "right_sleeve", "centre"), ("towel", "top_left", "bottom_left")]):
+        assert len(set(names[i])) == 3 and not {p, q} & set(names[i])
+        for j, n in enumerate(names[i]):
+            assert np.array_equal(uv[i, j], kp[i, keypoint_names(g).index(n)])
+    caps = pretrain.make_captions(["tshirt", "towel"], ["right_sleeve", "top_left"], ["centre", "bottom_left"],
+                                  rng, names)
+    assert len(caps) == 1 + 2 + 3 and all(len(c) == 2 for c in caps)
+    for cs in caps:
+        for c in cs:
+            assert pretrain.caption_words_are_seen(c) and " and " not in f" {c} ", c
+    # a caption names its part (one of the part's seen phrasings)
+    assert any(ph in caps[3][0] for ph in L.PARTS[names[0][0]]["seen"])
+
+
+def test_keypoint_captions_need_keypoint_pixels():
+    demos = {"rgb": np.zeros((2, 64, 64, 3), np.uint8), "depth": np.ones((2, 64, 64), np.float32),
+             "pick": np.zeros((2, 2), np.float32), "place": np.zeros((2, 2), np.float32),
+             "garment": ["towel"] * 2, "pick_part": ["top_left"] * 2, "place_part": ["centre"] * 2}
+    with pytest.raises(ValueError, match="keypoint pixels"):
+        pretrain.run(demos, "unused.pt", steps=1, config=TINY, progress=False)
+    with pytest.raises(ValueError, match="captions must be"):
+        pretrain.run(demos, "unused.pt", steps=1, config=TINY, progress=False, captions="all")
+
+
 def test_pretraining_is_deterministic_and_resumes(tmp_path):
     from t2f_lite.dataset import make_shard
 
-    rows = make_shard("train", 0, 0, 6, size=64)
-    demos = {"rgb": np.stack([d["rgb"] for d in rows]), "depth": np.stack([d["depth"] for d in rows]),
-             "pick": np.stack([d["pick"] for d in rows]), "place": np.stack([d["place"] for d in rows]),
-             "garment": [d["garment"] for d in rows], "pick_part": [d["sub"].pick for d in rows],
-             "place_part": [d["sub"].place for d in rows]}
+    from t2f_lite.train import demos_from_records
+
+    demos = demos_from_records(make_shard("train", 0, 0, 6, size=64))
     a = pretrain.run(demos, tmp_path / "a.pt", steps=2, batch=4, config=TINY, progress=False)
     b = pretrain.run(demos, tmp_path / "b.pt", steps=1, batch=4, config=TINY, progress=False)
     b = pretrain.run(demos, tmp_path / "b.pt", steps=2, batch=4, config=TINY, progress=False)  # resumed
-    assert a["step"] == b["step"] == 2
+    assert a["step"] == b["step"] == 2 and a["captions"] == "keypoints"
     for k in a["state_dict"]:
         assert torch.allclose(a["state_dict"][k], b["state_dict"][k], atol=1e-6), k
+    with pytest.raises(ValueError, match="captions=keypoints"):          # no mixing of runs
+        pretrain.run(demos, tmp_path / "b.pt", steps=3, batch=4, config=TINY, progress=False,
+                     captions="steps")

@@ -9,6 +9,7 @@ from t2f_lite import model as M
 from t2f_lite import train
 from t2f_lite.dataset import make_shard
 from t2f_lite.peft import DoRALinear, trainable_parameters
+from t2f_lite.train import demos_from_records
 
 TINY_ENC = dict(image_size=64, patch=16, dim=16, vision_layers=1, text_layers=1, heads=2,
                 mlp_ratio=2.0, embed_dim=8, max_len=32)
@@ -17,13 +18,7 @@ TINY = {"encoder": TINY_ENC, "d_h": 4, "channels": 4}
 
 @pytest.fixture(scope="module")
 def demos():
-    rows = make_shard("train", 0, 0, 8, size=64)
-    return {"rgb": np.stack([d["rgb"] for d in rows]), "depth": np.stack([d["depth"] for d in rows]),
-            "pick": np.stack([d["pick"] for d in rows]).astype(np.float32),
-            "place": np.stack([d["place"] for d in rows]).astype(np.float32),
-            "garment": [d["garment"] for d in rows], "pick_part": [d["sub"].pick for d in rows],
-            "place_part": [d["sub"].place for d in rows],
-            "instruction": [d["instruction"] for d in rows]}
+    return demos_from_records(make_shard("train", 0, 0, 8, size=64))
 
 
 def test_default_model_dora_budget():
