@@ -22,14 +22,15 @@ describe parts and never contain one; words of unseen wording are [UNK] and drop
 G runs through the model's own encoder, DoRA adapters included, so training the adapters for the
 heatmaps alone moves G off the parts (measured on 40 SI test demonstrations: the per-task median
 distance from G's peak to the pick pixel is 4-26 px for the frozen backbone, 21-145 px after 1,936
-steps of a run that detached G). `grounding_loss` (train.py,
+steps of an experimental run that detached G, an option not kept). `grounding_loss` (train.py,
 weight "grounding_loss", default 1) keeps G on the demonstration's pick / place patches: the
 pretraining's dense term, applied to the training instructions' noun phrases.
 
 Measured, each a 14.5-min one-thread run from the same keypoint-caption backbone (1,726-1,955 steps;
 `evaluate --episodes 50`, SI / UT average step success): no grounding 79.4 / 28.0; map channel
 67.5 / 7.6; gate 31.4 / 10.8; gate + grounding loss 65.3 / 50.4; map channel + grounding loss (the
-default) 80.7 / 58.4. One seed each: at this budget UT moves by tens of points between runs.
+default) 80.7 / 58.4 (train flags: --no-grounding; --grounding-loss 0; --gate --grounding-loss 0;
+--gate; none). One seed each: at this budget UT moves by tens of points between runs.
 
 Shapes: B batch, T tokens, P = g * g patches, E the embedding width.
 """

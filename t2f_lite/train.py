@@ -38,7 +38,7 @@ import torch
 from . import language as L
 from .dataset import N_KEYPOINTS, generate, load_index, load_shard
 from .decoder import action_pixel, heatmap_loss
-from .encoder import batch_rgbd, tokenize_batch
+from .encoder import batch_rgbd, patch_targets, tokenize_batch
 from .io import load_torch
 from .model import DEFAULT_CONFIG, FORMAT, build_model, save_model, trainable_fraction
 from .peft import trainable_parameters
@@ -147,8 +147,6 @@ def grounding_loss(model, ground: dict, pick: np.ndarray, place: np.ndarray) -> 
     """Keeps the grounding maps grounded while the adapters train (config "grounding_loss" weight):
     the BCE, averaged over patches and both branches, of G_pick / G_place (B, g, g) against the
     pretraining's soft patch labels at the demonstration's pick / place pixels (B, 2)."""
-    from .encoder import patch_targets
-
     enc = model.encoder
     total = 0.0
     for g, uv in ((ground["pick"], pick), (ground["place"], place)):

@@ -2,6 +2,7 @@
 decoder's extra channel, and old checkpoints without it."""
 from __future__ import annotations
 
+import numpy as np
 import pytest
 import torch
 
@@ -90,3 +91,17 @@ def test_models_with_and_without_grounding(tmp_path):
     ck["config"].pop("grounding")
     torch.save(ck, tmp_path / "old.pt")
     assert M.load_model(tmp_path / "old.pt").grounding is False
+
+
+def test_grounding_loss_is_lowest_on_the_pixels():
+    from t2f_lite.encoder import patch_targets
+    from t2f_lite.train import grounding_loss
+
+    m = M.build_model({"encoder": dict(image_size=64, patch=16, dim=16, vision_layers=1, text_layers=1,
+                                       heads=2, mlp_ratio=2.0), "d_h": 4, "channels": 4})
+    pick, place = np.array([[8.0, 8.0]], np.float32), np.array([[56.0, 40.0]], np.float32)
+    right = {"pick": patch_targets(torch.from_numpy(pick), 4, 16).view(1, 4, 4).clamp(0.01, 0.99),
+             "place": patch_targets(torch.from_numpy(place), 4, 16).view(1, 4, 4).clamp(0.01, 0.99)}
+    wrong = {"pick": right["place"], "place": right["pick"]}
+    lr, lw = float(grounding_loss(m, right, pick, place)), float(grounding_loss(m, wrong, pick, place))
+    assert np.isfinite(lr) and lr < lw
