@@ -95,13 +95,9 @@ class PerceptionModel(nn.Module):
     def forward(self, x: torch.Tensor, ids: torch.Tensor, return_grounding: bool = False):
         out = self.features(x, ids)
         detail = self.detail(x)
-        if not self.grounding:
-            f_pick, f_place = out
-            logits = self.pick_decoder(f_pick, detail), self.place_decoder(f_place, detail)
-            return (*logits, None) if return_grounding else logits
-        f_pick, f_place, ground = out
-        logits = (self.pick_decoder(f_pick, detail, ground["pick"]),
-                  self.place_decoder(f_place, detail, ground["place"]))
+        ground = out[2] if self.grounding else None
+        g_pick, g_place = (ground["pick"], ground["place"]) if ground is not None else (None, None)
+        logits = (self.pick_decoder(out[0], detail, g_pick), self.place_decoder(out[1], detail, g_place))
         return (*logits, ground) if return_grounding else logits
 
 
