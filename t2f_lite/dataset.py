@@ -14,7 +14,9 @@ On disk (a folder):
 - shard_00000.npz ...: arrays rgb (K, H, W, 3) uint8, depth (K, H, W) float32, pick (K, 2) and
   place (K, 2) float32 pixels (u, v), keypoints (K, N_KEYPOINTS, 2) float32: the pixel of every
   named keypoint of the garment in garments.keypoint_names order (the pretraining captions of
-  pretrain.py name them; folders made before this array existed load without it); written
+  pretrain.py name them; folders made before this array existed load without it); with
+  `--outcomes` also after_rgb, after_depth, after_keypoints: the observation after each step, the
+  outcome of the demonstration (pretrain.py's outcome images; never a heatmap training input); written
   compressed, to a temp name, then renamed;
 - index.json: {"format": "t2f_lite-demos-1", "image_size", "n", "shards": [{"file", "n"}],
   "demos": [{"shard", "row", "task", "garment", "step", "condition", "instruction", "pick_part",
@@ -43,6 +45,7 @@ TEST_SEED_BASE = 1_000_000
 SHARD_SIZE = 64
 CONDITIONS = ("train", "SI", "UI", "UT")
 N_KEYPOINTS = max(len(keypoint_names(k)) for k in GARMENT_KINDS)
+OUTCOME_KEYS = ("after_rgb", "after_depth", "after_keypoints")
 
 
 def gaussian_heatmap(uv: np.ndarray, size: int = IMAGE_SIZE, sigma_px: float | None = None) -> np.ndarray:
@@ -74,26 +77,32 @@ def surface_pixel(xy: np.ndarray, depth: np.ndarray) -> np.ndarray:
     return uv[0]
 
 
-def episode(task: str, steps: tuple, seed: int, size: int = IMAGE_SIZE) -> list[dict]:
+def episode(task: str, steps: tuple, seed: int, size: int = IMAGE_SIZE, outcomes: bool = False) -> list[dict]:
     """Run the expert through `steps` from garment seed `seed`; one record per step.
 
     Each record: rgb, depth (the observation before the step), pick / place pixels, keypoints
-    (N_KEYPOINTS, 2) pixels of every named keypoint (keypoint_pixels), the sub-task, and its index.
+    (N_KEYPOINTS, 2) pixels of every named keypoint (keypoint_pixels), the sub-task, and its index;
+    with `outcomes` also after_rgb, after_depth, after_keypoints: the observation after the step.
     Unseen-task steps are run too (the states after them are real), flagged.
     """
     t = TASKS[task]
     cloth = make_garment(t.garment, seed)
     out = []
+    rgb, depth = render(cloth, size)
+    keypoints = keypoint_pixels(cloth, size)
     for i, sub in enumerate(steps):
-        rgb, depth = render(cloth, size)
         pick, place = oracle_action(cloth, sub)
         h = cloth.height[cloth.keypoints[sub.pick]]
         pick_px = project(np.array([[pick[0], pick[1], h]]), size)[0][0]
         place_px = surface_pixel(place, depth)
-        out.append({"rgb": rgb, "depth": depth, "pick": pick_px.astype(np.float32),
-                    "place": place_px.astype(np.float32), "keypoints": keypoint_pixels(cloth, size),
-                    "sub": sub, "step": i})
+        rec = {"rgb": rgb, "depth": depth, "pick": pick_px.astype(np.float32),
+               "place": place_px.astype(np.float32), "keypoints": keypoints, "sub": sub, "step": i}
         pick_place(cloth, pick, place)
+        rgb, depth = render(cloth, size)
+        keypoints = keypoint_pixels(cloth, size)
+        if outcomes:
+            rec.update(after_rgb=rgb, after_depth=depth, after_keypoints=keypoints)
+        out.append(rec)
     return out
 
 
@@ -130,8 +139,10 @@ def _wording(condition: str) -> str:
     return "unseen" if condition == "UI" else "seen"
 
 
-def make_shard(condition: str, seed: int, shard: int, n: int, size: int = IMAGE_SIZE) -> list[dict]:
-    """The demonstrations of one shard: n records from episodes seeded by (seed, condition, shard)."""
+def make_shard(condition: str, seed: int, shard: int, n: int, size: int = IMAGE_SIZE,
+               outcomes: bool = False) -> list[dict]:
+    """The demonstrations of one shard: n records from episodes seeded by (seed, condition, shard);
+    outcomes adds each step's after-observation (episode)."""
     rng = np.random.default_rng([int(seed), CONDITIONS.index(condition), int(shard)])
     demos: list[dict] = []
     k = 0
@@ -139,7 +150,7 @@ def make_shard(condition: str, seed: int, shard: int, n: int, size: int = IMAGE_
         task, steps, gseed = _episode_plan(condition, shard * 7 + k, rng)
         k += 1
         garment = TASKS[task].garment
-        for rec in episode(task, steps, gseed, size):
+        for rec in episode(task, steps, gseed, size, outcomes):
             sub = rec["sub"]
             if not _keep(condition, sub):
                 continue
@@ -152,15 +163,17 @@ def make_shard(condition: str, seed: int, shard: int, n: int, size: int = IMAGE_
 
 
 def _write_shard(args: tuple) -> list[dict]:
-    out_dir, condition, seed, shard, n, size = args
-    demos = make_shard(condition, seed, shard, n, size)
+    out_dir, condition, seed, shard, n, size, outcomes = args
+    demos = make_shard(condition, seed, shard, n, size, outcomes)
     name = f"shard_{shard:05d}.npz"
     with atomic_path(Path(out_dir) / name) as tmp:
         np.savez_compressed(tmp, rgb=np.stack([d["rgb"] for d in demos]),
                             depth=np.stack([d["depth"] for d in demos]),
                             pick=np.stack([d["pick"] for d in demos]),
                             place=np.stack([d["place"] for d in demos]),
-                            keypoints=np.stack([d["keypoints"] for d in demos]))
+                            keypoints=np.stack([d["keypoints"] for d in demos]),
+                            **({key: np.stack([d[key] for d in demos]) for key in OUTCOME_KEYS}
+                               if "after_rgb" in demos[0] else {}))
     return [{"shard": shard, "row": r, "task": d["task"], "garment": d["garment"],
              "step": d["step"], "condition": d["condition"], "instruction": d["instruction"],
              "pick_part": d["sub"].pick, "place_part": d["sub"].place, "seed": d["seed"]}
@@ -168,8 +181,9 @@ def _write_shard(args: tuple) -> list[dict]:
 
 
 def generate(out_dir: str | os.PathLike, n: int, seed: int = 0, condition: str = "train",
-             size: int = IMAGE_SIZE, workers: int = 2, progress: bool = True) -> Path:
+             size: int = IMAGE_SIZE, workers: int = 2, progress: bool = True, outcomes: bool = False) -> Path:
     """Generate n demonstrations of a condition (train | SI | UI | UT) into out_dir; returns it.
+    outcomes: also store each step's after-observation (for `pretrain --outcomes`).
 
     Shards are made in `workers` processes; memory stays flat in n (only the index is kept).
     """
@@ -179,7 +193,7 @@ def generate(out_dir: str | os.PathLike, n: int, seed: int = 0, condition: str =
         raise ValueError(f"n must be a positive integer, got {n!r}")
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
-    jobs = [(str(out), condition, seed, s, min(SHARD_SIZE, n - s * SHARD_SIZE), size)
+    jobs = [(str(out), condition, seed, s, min(SHARD_SIZE, n - s * SHARD_SIZE), size, outcomes)
             for s in range((n + SHARD_SIZE - 1) // SHARD_SIZE)]
     records: list[dict] = []
     bar = _progress(len(jobs), f"demos ({condition})", progress)
@@ -229,13 +243,16 @@ def load_index(root: str | os.PathLike) -> dict:
     return index
 
 
-def load_shard(root: str | os.PathLike, name: str) -> dict:
-    """Load one shard's arrays (rgb, depth, pick, place, and keypoints when the shard has them); a
-    damaged or truncated shard raises a ValueError naming it."""
+def load_shard(root: str | os.PathLike, name: str, outcomes: bool = False) -> dict:
+    """Load one shard's arrays (rgb, depth, pick, place, and keypoints when the shard has them; with
+    `outcomes` also OUTCOME_KEYS when it has them); a damaged or truncated shard raises a ValueError
+    naming it."""
     path = Path(root) / name
     try:
         with np.load(path) as z:
             keys = ("rgb", "depth", "pick", "place") + (("keypoints",) if "keypoints" in z.files else ())
+            if outcomes:
+                keys += tuple(k for k in OUTCOME_KEYS if k in z.files)
             return {k: z[k] for k in keys}
     except FileNotFoundError:
         raise FileNotFoundError(f"shard {path} is missing") from None
@@ -300,9 +317,11 @@ def cli(argv: list[str]) -> int:
     ap.add_argument("--condition", default="train", choices=CONDITIONS)
     ap.add_argument("--size", type=int, default=IMAGE_SIZE, help="image side in pixels")
     ap.add_argument("--workers", type=int, default=2)
+    ap.add_argument("--outcomes", action="store_true",
+                    help="also store each step's after-observation (for pretrain --outcomes)")
     a = ap.parse_args(argv)
     try:
-        out = generate(a.out, a.n, a.seed, a.condition, a.size, a.workers)
+        out = generate(a.out, a.n, a.seed, a.condition, a.size, a.workers, outcomes=a.outcomes)
     except ValueError as exc:
         print(f"error: {exc}")
         return 2

@@ -1,6 +1,6 @@
 """Phrase grounding maps: the backbone's own answer to "where is the <part>?", handed to the heatmap
 decoders (a stated addition to the paper's section III-C; config keys "grounding", "gate",
-"grounding_loss").
+"grounding_loss", "grounding_parts", "prior").
 
 SigLIP-lite is pretrained (pretrain.py) with a dense patch-phrase term: the caption "the left sleeve
 of the T-shirt" scores high against the patches around the left sleeve (encoder.dense_phrase_loss).
@@ -31,6 +31,31 @@ Measured, each a 14.5-min one-thread run from the same keypoint-caption backbone
 67.5 / 7.6; gate 31.4 / 10.8; gate + grounding loss 65.3 / 50.4; map channel + grounding loss (the
 default) 80.7 / 58.4 (train flags: --no-grounding; --grounding-loss 0; --gate --grounding-loss 0;
 --gate; none). One seed each: at this budget UT moves by tens of points between runs.
+
+The grounding prior (config "prior" w, `train --prior W`, default 0 = off; model.grounding_prior):
+the decoders' logits get
+w * log G added (G upsampled to the image, floored at 1e-4), so the heatmap is the product of two
+experts, sigmoid(heatmap) ~ sigmoid(decoder) * G^w: G says which part, the decoder which pixel.
+Why it composes where the channel does not: in training, wherever G is low (the left sleeve, for
+"the right sleeve") the product is low whatever the decoder says, so the BCE no longer teaches the
+decoder to suppress the other sleeve; the shortcut "sleeve -> the right one" is explained away by G
+instead of being learnt. The part grounding loss (config "grounding_parts" k, `--grounding-parts K`,
+default 0; train.part_grounding_loss) keeps the pretraining's dense term on while the adapters train: k other
+keypoints per image, in seen part captions, against their patches, so that G stays right for phrases
+no training step uses ("the left sleeve"). Measured, one-thread runs (two at a time) from the
+outcome-image backbone (pretrain.py --outcomes), grounding channel + grounding loss + part loss k = 3,
+prior w = 2 / 4 / 8 for 14.5 min (1,563 / 1,554 / 1,492 steps; `evaluate --episodes 50`, SI / UT
+average step success): 87.6 / 26.4 (TSF UT 4); 84.6 / 43.6 (TSF UT 54); 65.1 / 55.6 (TSF UT 88, TF
+UT 20). Long runs: w = 4, 70 min, 7,499 steps: SI 94.4 / UI 86.0 / UT 38.0 (TSF UT 26); w = 8, 50
+min, 5,094 steps: SI 89.0 / UI 79.4 / UT 60.4 (DSF 46, DTF 66, FCIF 100, TSF 84, TF 6). A larger
+weight composes better and fits the seen tasks more slowly (G is a 16-px grid, so a strong prior
+pulls the argmax towards patch centres until the decoder compensates); at these budgets no weight
+beats the shipped checkpoint (prior 0: SI 100 / UI 98.4 / UT 54.4) on the SI and UI targets, so
+the defaults stay off. The weights were compared by their UT results, a selection on the test split
+(there are no other unseen tasks): stated, and no checkpoint chosen this way is shipped.
+What G cannot do: TF's unseen place, "the right waist" of the trousers folded lengthwise, is one of
+two top corners about one patch apart; G peaks between them and the decoder keeps the corner it
+learnt on the mirrored state (the left one).
 
 Shapes: B batch, T tokens, P = g * g patches, E the embedding width.
 """

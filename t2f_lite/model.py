@@ -30,7 +30,8 @@ FORMAT = "t2f_lite.perception/1"
 SHIPPED = Path(__file__).resolve().parent / "assets" / "perception.pt"
 DEFAULT_CONFIG = {"encoder": EncoderConfig().to_dict(), "peft": "dora", "r": 4, "alpha": 8.0,
                   "fusion": "cross", "d_h": 16, "channels": 16, "context": 5, "grounding": True,
-                  "gate": False, "grounding_loss": 1.0}
+                  "gate": False, "grounding_loss": 1.0, "grounding_parts": 0, "prior": 0.0}
+PRIOR_FLOOR = 1e-4          # log G is clamped at log(1e-4): the prior can lower a logit by <= 9.2 * prior
 
 
 def segment_masks(ids: torch.Tensor, and_id: int) -> tuple[torch.Tensor, torch.Tensor]:
@@ -45,11 +46,22 @@ def segment_masks(ids: torch.Tensor, and_id: int) -> tuple[torch.Tensor, torch.T
     return valid & (pos < first), valid & (pos > first)
 
 
+def grounding_prior(logits: torch.Tensor, g: torch.Tensor, weight: float) -> torch.Tensor:
+    """The grounding prior (a stated addition, grounding.py): decoder logits (B, H, W) plus
+    weight * log G, G (B, g, g) bilinearly upsampled to H x W and floored at PRIOR_FLOOR, so that
+    sigmoid(heatmap) is proportional to sigmoid(decoder) * G^weight where the decoder is unsure: a
+    product of experts, the backbone's "where is the part" and the decoder's "exactly which pixel"."""
+    up = nn.functional.interpolate(g.unsqueeze(1), size=logits.shape[-2:], mode="bilinear",
+                                   align_corners=False).squeeze(1)
+    return logits + weight * up.clamp_min(PRIOR_FLOOR).log()
+
+
 class PerceptionModel(nn.Module):
     """encoder (SigLIPLite), fusion (Fusion), detail stem and decoders pick / place (CUNDecoder).
 
     forward(x (B, 4, H, W), ids (B, T)) -> (logit_pick (B, H, W), logit_place (B, H, W)) [and, with
-    return_grounding, the grounding maps {"pick", "place"} (B, g, g) or None].
+    return_grounding, the grounding dict of features() or None]. With config "prior"
+    > 0 the logits include the grounding prior (grounding_prior).
     """
 
     def __init__(self, config: dict) -> None:
@@ -68,6 +80,11 @@ class PerceptionModel(nn.Module):
         self.fusion = Fusion(enc.dim, config["d_h"], config["fusion"])
         self.detail = DetailStem(4, config["channels"], config.get("context", 0))
         self.grounding = bool(config.get("grounding", False))
+        self.prior = float(config.get("prior", 0.0))
+        if self.prior < 0 or not np.isfinite(self.prior):
+            raise ValueError(f"config 'prior' must be a finite weight >= 0, got {config.get('prior')!r}")
+        if self.prior > 0 and not self.grounding:
+            raise ValueError("config 'prior' > 0 needs the grounding maps (config 'grounding': True)")
         g = int(self.grounding)
         gate = bool(config.get("gate", False))
         self.pick_decoder = CUNDecoder(enc.dim, self.encoder.grid, enc.image_size, config["channels"],
@@ -78,7 +95,9 @@ class PerceptionModel(nn.Module):
 
     def features(self, x: torch.Tensor, ids: torch.Tensor, return_weights: bool = False):
         """Eqs. 1-8: (F_hat_pick, F_hat_place) (B, P+1, D) [, attention weights]; with the grounding
-        option also the grounding maps {"pick", "place"} (B, g, g) as the last element."""
+        option also the grounding maps {"pick", "place"} (B, g, g) and the image features they were
+        scored against, "patches" f_o (B, P, D) (train.part_grounding_loss scores more phrases), as
+        the last element."""
         pick_mask, place_mask = segment_masks(ids, self.and_id)
         f_o = self.encoder.encode_image(x)                                  # eq. 1, image
         if not self.grounding:
@@ -90,7 +109,7 @@ class PerceptionModel(nn.Module):
         f_all = self.encoder.encode_text(torch.cat([ids, pids]))            # (3B, T, D)
         fused = self.fusion(f_o, f_all[:b], pick_mask, place_mask, return_weights)
         g_pick, g_place = grounding_map(self.encoder, f_o, pids, f_all[b:]).chunk(2)
-        return (*fused, {"pick": g_pick, "place": g_place})
+        return (*fused, {"pick": g_pick, "place": g_place, "patches": f_o})
 
     def forward(self, x: torch.Tensor, ids: torch.Tensor, return_grounding: bool = False):
         out = self.features(x, ids)
@@ -98,6 +117,9 @@ class PerceptionModel(nn.Module):
         ground = out[2] if self.grounding else None
         g_pick, g_place = (ground["pick"], ground["place"]) if ground is not None else (None, None)
         logits = (self.pick_decoder(out[0], detail, g_pick), self.place_decoder(out[1], detail, g_place))
+        if self.prior > 0:
+            logits = (grounding_prior(logits[0], g_pick, self.prior),
+                      grounding_prior(logits[1], g_place, self.prior))
         return (*logits, ground) if return_grounding else logits
 
 
@@ -106,6 +128,8 @@ def build_model(config: dict | None = None, backbone: dict | None = None, seed: 
     (a SigLIPLite state dict, e.g. from pretrain.py; None = random), adapters injected into the
     encoder (config["peft"] in none | lora | ia3 | dora | full), everything else trainable."""
     cfg = {**DEFAULT_CONFIG, **(config or {})}
+    if not cfg["grounding"] and "prior" not in (config or {}):
+        cfg["prior"] = 0.0                     # no maps, no prior (an explicit prior > 0 is an error)
     cfg["encoder"] = {**DEFAULT_CONFIG["encoder"], **cfg.get("encoder", {})}
     cfg.setdefault("vocab", L.build_vocab())
     torch.manual_seed(seed)
@@ -138,9 +162,10 @@ def load_model(path: str | os.PathLike | None = None) -> PerceptionModel:
     ckpt = load_torch(path)
     if not isinstance(ckpt, dict) or ckpt.get("format") != FORMAT:
         raise ValueError(f"{path} is not a t2f_lite perception checkpoint (expected format {FORMAT!r})")
-    # checkpoints written before the context blocks / grounding maps existed have no "context" /
-    # "grounding" key: a 12-px stem, no grounding maps
-    model = build_model({"context": 0, "grounding": False, **ckpt["config"]})
+    # checkpoints written before the context blocks / grounding maps / prior existed have no
+    # "context" / "grounding" / "grounding_parts" / "prior" key: a 12-px stem, no grounding maps,
+    # no part grounding loss, no prior
+    model = build_model({"context": 0, "grounding": False, "grounding_parts": 0, "prior": 0.0, **ckpt["config"]})
     try:
         model.load_state_dict(ckpt["state_dict"])
     except RuntimeError as exc:

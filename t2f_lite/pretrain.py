@@ -3,7 +3,7 @@ web-scale pretraining; paper section III-C "a contrastive vision-language encode
 large-scale image-caption pairs"), then the encoder is frozen for training (train.py).
 
 `python -m t2f_lite pretrain [--data DIR] [--n N] [--out PATH] [--minutes M] [--steps N] [--seed S]
-[--loss sigmoid|softmax] [--batch B]`
+[--loss sigmoid|softmax] [--batch B] [--captions keypoints|steps] [--outcomes]`
 
 The pairs (a stated choice; see encoder.py): every image is a TRAINING demonstration of dataset.py
 (seen tasks only; unseen-task steps are never stored there). Its captions are written here from seen
@@ -24,6 +24,15 @@ picks or places, e.g. "the left sleeve" (only the unseen TSF step picks it) and 
 captions in the paper; it is a description of one part, never an action. No unseen synonym, no unseen
 template and no pick/place pairing appears: a caption names one part, never forms an instruction, and
 `caption_words_are_seen` checks every caption made.
+Outcome images (`--outcomes`, off by default; data from `dataset --outcomes`): the pool also holds every
+training demonstration's observation AFTER its step (dataset.py stores it), captioned the same way with five
+named keypoints drawn at random (random_parts). A SECOND ARGUABLE CHOICE, stated beside the first:
+the outcome of a seen step is a state no training step starts from when the plan's next step is the
+unseen one, e.g. the trousers with the left leg folded onto the right (TF's first step, a seen one),
+which is the state the unseen TF step starts from. The backbone sees such states described part by
+part; no step is ever taken from them in training, and no caption names an action. Measured on the
+frozen backbones (UT test demonstrations, median distance of G's peak to the pixel): TF "right
+waist" 27.4 px before, 32.8 px with outcomes (no gain), so it stays an option, off by default.
 
 Checkpoints: `--out` (default runs/siglip_lite.pt) is written atomically every `--save-every` steps and
 at the end: {"format", "config", "state_dict", "optimizer", "step", "loss_kind", "seed", "elapsed_s",
@@ -102,6 +111,20 @@ def extra_keypoints(garments: list[str], pick_parts: list[str], place_parts: lis
     return names, uv
 
 
+def random_parts(garments: list[str], keypoints: np.ndarray, rng: np.random.Generator
+                 ) -> tuple[list[str], list[str], np.ndarray]:
+    """For outcome images (no step of their own): two named keypoints per image drawn at random, in
+    the pick / place caption slots. keypoints (B, N_KEYPOINTS, 2) -> (B names, B names, (B, 2, 2))."""
+    ps, qs, uv = [], [], np.empty((len(garments), 2, 2), np.float32)
+    for i, g in enumerate(garments):
+        kp = keypoint_names(g)
+        a, b = rng.choice(len(kp), size=2, replace=False)
+        ps.append(kp[a])
+        qs.append(kp[b])
+        uv[i] = keypoints[i, [a, b]]
+    return ps, qs, uv
+
+
 def pretrain_loss(enc: SigLIPLite, x: torch.Tensor, glob: list[str], parts: list[list[str]],
                   uv: torch.Tensor, garment_ids: torch.Tensor, kind: str = "sigmoid"
                   ) -> tuple[torch.Tensor, dict]:
@@ -142,9 +165,10 @@ def enc_vocab() -> list[str]:
 def run(demos: dict, out: str | os.PathLike, steps: int | None = None, minutes: float | None = None,
         seed: int = 0, loss: str = "sigmoid", batch: int = 32, lr: float = 1e-3,
         config: EncoderConfig | None = None, save_every: int = 50, progress: bool = True,
-        threads: int = 2, captions: str = "keypoints") -> dict:
-    """Pretrain (or resume) SigLIP-lite on in-memory demonstrations (train.load_demos); returns the
-    final checkpoint dict (also written to `out`). captions: "keypoints" or "steps" (module docstring)."""
+        threads: int = 2, captions: str = "keypoints", outcomes: bool = False) -> dict:
+    """Pretrain (or resume) SigLIP-lite on in-memory demonstrations (train.load_demos, with
+    outcomes=True for the outcome images); returns the final checkpoint dict (also written to `out`).
+    captions: "keypoints" or "steps"; outcomes: also the after-step images (module docstring)."""
     from .train import progress_bar
 
     if steps is None and minutes is None:
@@ -155,6 +179,13 @@ def run(demos: dict, out: str | os.PathLike, steps: int | None = None, minutes: 
         raise ValueError("captions='keypoints' needs the keypoint pixels of the demonstrations, and these "
                          "have none (a folder made before they were stored): regenerate it with "
                          "`python -m t2f_lite dataset`, or pretrain with captions='steps'")
+    if outcomes and captions != "keypoints":
+        raise ValueError("outcome images have no step of their own: outcomes=True needs captions='keypoints'")
+    if outcomes and "after_rgb" not in demos:
+        raise ValueError("outcomes=True needs the after-step observations of the demonstrations, and these "
+                         "have none (a folder made before they were stored, or loaded without "
+                         "outcomes=True): regenerate it with `python -m t2f_lite dataset --outcomes`, or "
+                         "pretrain without --outcomes")
     torch.set_num_threads(threads)
     out = Path(out)
     torch.manual_seed(seed)
@@ -165,16 +196,18 @@ def run(demos: dict, out: str | os.PathLike, steps: int | None = None, minutes: 
         ck = load_torch(out)
         if ck.get("format") != FORMAT:
             raise ValueError(f"{out} exists and is not a SigLIP-lite checkpoint; choose another --out")
-        done = (ck["loss_kind"], ck["seed"], ck.get("captions", "steps"))
-        if done != (loss, seed, captions):
-            raise ValueError(f"{out} was pretrained with loss={done[0]} seed={done[1]} captions={done[2]}; "
-                             f"resuming with loss={loss} seed={seed} captions={captions} would mix runs")
+        done = (ck["loss_kind"], ck["seed"], ck.get("captions", "steps"), ck.get("outcomes", False))
+        if done != (loss, seed, captions, outcomes):
+            raise ValueError(f"{out} was pretrained with loss={done[0]} seed={done[1]} captions={done[2]} "
+                             f"outcomes={done[3]}; resuming with loss={loss} seed={seed} captions={captions} "
+                             f"outcomes={outcomes} would mix runs")
         enc = SigLIPLite(EncoderConfig(**ck["config"]))
         enc.load_state_dict(ck["state_dict"])
         opt = torch.optim.AdamW(enc.parameters(), lr=lr, weight_decay=1e-4)
         opt.load_state_dict(ck["optimizer"])
         step, elapsed, history = ck["step"], ck["elapsed_s"], ck["history"]
     n = len(demos["rgb"])
+    pool = 2 * n if outcomes else n               # rows >= n: the after-step image of demo row - n
     total = steps if steps is not None else None
     bar = progress_bar(total, "pretrain", progress, initial=step)
     t0 = time.perf_counter() - elapsed
@@ -182,7 +215,7 @@ def run(demos: dict, out: str | os.PathLike, steps: int | None = None, minutes: 
     def checkpoint() -> dict:
         ck = {"format": FORMAT, "config": enc.cfg.to_dict(), "state_dict": enc.state_dict(),
               "optimizer": opt.state_dict(), "step": step, "loss_kind": loss, "seed": seed,
-              "captions": captions,
+              "captions": captions, "outcomes": outcomes,
               "elapsed_s": time.perf_counter() - t0, "history": history}
         save_torch(out, ck)
         return ck
@@ -191,14 +224,22 @@ def run(demos: dict, out: str | os.PathLike, steps: int | None = None, minutes: 
     gid = {g: i for i, g in enumerate(GARMENTS)}
     while (steps is None or step < steps) and (minutes is None or time.perf_counter() - t0 < 60 * minutes):
         rng = np.random.default_rng([seed, step, 1])
-        idx = np.sort(rng.choice(n, size=min(batch, n), replace=False))
-        x = batch_rgbd(demos["rgb"][idx], demos["depth"][idx])
-        gs = [demos["garment"][i] for i in idx]
-        ps, qs = [demos["pick_part"][i] for i in idx], [demos["place_part"][i] for i in idx]
-        uv = np.stack([demos["pick"][idx], demos["place"][idx]], 1)             # (B, 2, 2)
+        idx = np.sort(rng.choice(pool, size=min(batch, pool), replace=False))
+        before, after = idx[idx < n], idx[idx >= n] - n                         # demo rows
+        x = batch_rgbd(np.concatenate([demos["rgb"][before]] + ([demos["after_rgb"][after]] if outcomes else [])),
+                       np.concatenate([demos["depth"][before]] + ([demos["after_depth"][after]] if outcomes else [])))
+        rows = np.concatenate([before, after])
+        gs = [demos["garment"][i] for i in rows]
+        ps, qs = [demos["pick_part"][i] for i in before], [demos["place_part"][i] for i in before]
+        uv = np.stack([demos["pick"][before], demos["place"][before]], 1)      # (B, 2, 2)
+        kps = demos["keypoints"][before] if captions == "keypoints" else None
+        if outcomes and len(after):
+            ap, aq, auv = random_parts(gs[len(before):], demos["after_keypoints"][after], rng)
+            ps, qs, uv = ps + ap, qs + aq, np.concatenate([uv, auv])
+            kps = np.concatenate([kps, demos["after_keypoints"][after]])
         extra = None
         if captions == "keypoints":
-            extra, extra_uv = extra_keypoints(gs, ps, qs, demos["keypoints"][idx], N_EXTRA_PARTS, rng)
+            extra, extra_uv = extra_keypoints(gs, ps, qs, kps, N_EXTRA_PARTS, rng)
             uv = np.concatenate([uv, extra_uv], 1)                              # (B, 2 + k, 2)
         glob, *parts = make_captions(gs, ps, qs, rng, extra)
         l, parts = pretrain_loss(enc, x, glob, parts, torch.from_numpy(uv),
@@ -243,15 +284,17 @@ def cli(argv: list[str]) -> int:
     ap.add_argument("--threads", type=int, default=2, help="torch threads (1 is faster on a busy machine)")
     ap.add_argument("--captions", default="keypoints", choices=CAPTIONS,
                     help="part captions: every keypoint (default) or only the steps' pick and place parts")
+    ap.add_argument("--outcomes", action="store_true",
+                    help="also pretrain on each step's after-observation (data from dataset --outcomes)")
     a = ap.parse_args(argv)
     if a.steps is None and a.minutes is None:
         a.minutes = 5.0
     t0 = time.perf_counter()
     root = ensure_demos(a.data, a.n, a.seed)
-    demos = load_demos(root, a.max_demos)
+    demos = load_demos(root, a.max_demos, outcomes=a.outcomes)
     print(f"loaded {len(demos['rgb'])} demonstrations from {root} in {time.perf_counter() - t0:.1f} s")
     ck = run(demos, a.out, a.steps, a.minutes, a.seed, a.loss, a.batch, a.lr, save_every=a.save_every,
-             threads=a.threads, captions=a.captions)
+             threads=a.threads, captions=a.captions, outcomes=a.outcomes)
     last = ck["history"][-1] if ck["history"] else [0, float("nan"), float("nan"), float("nan")]
     print(f"pretrained SigLIP-lite ({a.loss}) for {ck['step']} steps in {ck['elapsed_s']:.0f} s: "
           f"loss {last[1]:.4f} (global {last[2]:.4f}, dense {last[3]:.4f}) -> {a.out}")

@@ -3,7 +3,7 @@ default) + fusion + CUN decoders, Adam, the BCE heatmap loss of eq. 14.
 
 `python -m t2f_lite train [--data DIR] [--n N] [--minutes M] [--epochs E] [--steps S] [--seed S]
 [--peft dora|lora|ia3|none|full] [--fusion cross|transformer] [--no-grounding] [--gate]
-[--grounding-loss W] [--backbone PATH|random] [--out PATH]`
+[--grounding-loss W] [--grounding-parts K] [--prior W] [--backbone PATH|random] [--out PATH]`
 
 - Data: the training demonstrations of dataset.py (seen tasks, seen wording), generated into
   runs/demos_train_<n>_<seed> when --data is not given, then held in memory (load_demos).
@@ -14,7 +14,10 @@ default) + fusion + CUN decoders, Adam, the BCE heatmap loss of eq. 14.
 - Loss: eq. 14 (decoder.heatmap_loss) plus, for models with grounding maps, grounding_loss times
   the config's "grounding_loss" weight (default 1): the BCE of the maps G_pick / G_place against the
   soft patch labels at the pick / place pixels, which keeps the maps grounded while the DoRA adapters
-  train (grounding.py, with the measurements).
+  train, and, with "grounding_parts" k (--grounding-parts, default 0), the same for k other named
+  keypoints of each image in seen part captions (part_grounding_loss, the pretraining's dense term).
+  With the config's "prior" w (--prior, default 0) the heatmap logits include w log G
+  (model.grounding_prior); grounding.py has the measurements of both options.
 - Optimiser: Adam, lr 1e-3 (the paper: 1e-4 for 100 epochs on a GPU; a CPU budget of minutes needs
   a larger step), batch 16 as in the paper, cosine decay over the run (by step with --steps /
   --epochs, by wall-clock time with --minutes only).
@@ -36,7 +39,7 @@ import numpy as np
 import torch
 
 from . import language as L
-from .dataset import N_KEYPOINTS, generate, load_index, load_shard
+from .dataset import N_KEYPOINTS, OUTCOME_KEYS, generate, load_index, load_shard
 from .decoder import action_pixel, heatmap_loss
 from .encoder import batch_rgbd, patch_targets, tokenize_batch
 from .io import load_torch
@@ -70,12 +73,13 @@ def ensure_demos(data: str | None, n: int, seed: int, condition: str = "train") 
     return root
 
 
-def load_demos(root: str | os.PathLike, max_n: int | None = None) -> dict:
+def load_demos(root: str | os.PathLike, max_n: int | None = None, outcomes: bool = False) -> dict:
     """All demonstrations of a folder in memory: {"rgb" (N, H, W, 3) uint8, "depth" (N, H, W) float32,
     "pick", "place" (N, 2) float32, "keypoints" (N, N_KEYPOINTS, 2) float32 (only if every shard
-    has them), "garment", "pick_part", "place_part", "instruction", "task": lists}. The arrays are
-    allocated once and filled shard by shard (peak memory = the arrays: about 0.35 MB per
-    demonstration at 224 px)."""
+    has them), "garment", "pick_part", "place_part", "instruction", "task": lists}; with `outcomes`
+    also the after-step observations "after_rgb", "after_depth", "after_keypoints" (only if every
+    shard has them; for pretrain.py). The arrays are allocated once and filled shard by shard (peak
+    memory = the arrays: about 0.35 MB per demonstration at 224 px, twice that with outcomes)."""
     index = load_index(root)
     total = sum(int(s["n"]) for s in index["shards"])
     k = total if max_n is None else min(int(max_n), total)
@@ -83,19 +87,26 @@ def load_demos(root: str | os.PathLike, max_n: int | None = None) -> dict:
     out = {"rgb": np.empty((k, size, size, 3), np.uint8), "depth": np.empty((k, size, size), np.float32),
            "pick": np.empty((k, 2), np.float32), "place": np.empty((k, 2), np.float32),
            "keypoints": np.full((k, N_KEYPOINTS, 2), np.nan, np.float32)}
-    has_keypoints = True
+    optional = {"keypoints": True}
+    if outcomes:
+        out.update(after_rgb=np.empty((k, size, size, 3), np.uint8),
+                   after_depth=np.empty((k, size, size), np.float32),
+                   after_keypoints=np.full((k, N_KEYPOINTS, 2), np.nan, np.float32))
+        optional.update({key: True for key in OUTCOME_KEYS})
     count = 0
     for s in index["shards"]:
         if count >= k:
             break
-        arr = load_shard(root, s["file"])
+        arr = load_shard(root, s["file"], outcomes)
         m = min(len(arr["rgb"]), k - count)
-        has_keypoints = has_keypoints and "keypoints" in arr
-        for key in ("rgb", "depth", "pick", "place") + (("keypoints",) if has_keypoints else ()):
+        for key in optional:
+            optional[key] = optional[key] and key in arr
+        for key in ("rgb", "depth", "pick", "place") + tuple(key for key, ok in optional.items() if ok):
             out[key][count:count + m] = arr[key][:m]
         count += m
-    if not has_keypoints:
-        del out["keypoints"]
+    for key, ok in optional.items():
+        if not ok:
+            del out[key]
     if count != k:
         raise ValueError(f"{root}: the shards hold {count} demonstrations, the index promises {k}")
     demos = index["demos"][:k]
@@ -106,10 +117,14 @@ def load_demos(root: str | os.PathLike, max_n: int | None = None) -> dict:
 
 def demos_from_records(records: list[dict]) -> dict:
     """The load_demos dictionary of in-memory records (dataset.make_shard / dataset.episode with
-    the sub-task and metadata filled in): for notebooks and tests that make a few demonstrations."""
+    the sub-task and metadata filled in; with the outcome arrays if every record has them): for
+    notebooks and tests that make a few demonstrations."""
     out = {"rgb": np.stack([r["rgb"] for r in records]), "depth": np.stack([r["depth"] for r in records])}
     for key in ("pick", "place", "keypoints"):
         out[key] = np.stack([r[key] for r in records]).astype(np.float32)
+    if all("after_rgb" in r for r in records):             # train records carry their outcomes
+        for key in OUTCOME_KEYS:
+            out[key] = np.stack([r[key] for r in records])
     out["pick_part"] = [r["sub"].pick for r in records]
     out["place_part"] = [r["sub"].place for r in records]
     for key in ("garment", "instruction", "task", "condition"):
@@ -153,6 +168,28 @@ def grounding_loss(model, ground: dict, pick: np.ndarray, place: np.ndarray) -> 
         target = patch_targets(torch.from_numpy(np.asarray(uv, np.float32)), enc.grid, enc.cfg.patch)
         total = total + torch.nn.functional.binary_cross_entropy(g.flatten(1).clamp(1e-6, 1 - 1e-6), target)
     return total / 2
+
+
+def part_grounding_loss(model, patches: torch.Tensor, demos: dict, idx: np.ndarray, k: int,
+                        rng: np.random.Generator) -> torch.Tensor:
+    """The pretraining's dense term kept on while the adapters train (config "grounding_parts" k):
+    per image k named keypoints other than its pick and place parts (pretrain.extra_keypoints), each
+    in a seen part caption (pretrain.part_caption), scored against the image's patches (B, P, D)
+    (grounding.grounding_map) -> BCE against the soft patch labels at the keypoints' pixels. It keeps
+    G right for phrases no training step uses, e.g. "the left sleeve" (the stated pretraining choice)."""
+    from .grounding import grounding_map
+    from .pretrain import extra_keypoints, part_caption
+
+    gs = [demos["garment"][i] for i in idx]
+    names, uv = extra_keypoints(gs, [demos["pick_part"][i] for i in idx],
+                                [demos["place_part"][i] for i in idx], demos["keypoints"][idx], k, rng)
+    nouns = [L.GARMENT_WORDS[g]["seen"][int(rng.integers(len(L.GARMENT_WORDS[g]["seen"])))] for g in gs]
+    captions = [part_caption(names[i][j], nouns[i], rng) for j in range(k) for i in range(len(gs))]
+    enc = model.encoder
+    pids = tokenize_batch(captions, model.vocab, enc.cfg.max_len)                 # (k B, T)
+    g = grounding_map(enc, patches, pids).flatten(1)                               # (k B, P)
+    target = patch_targets(torch.from_numpy(uv).transpose(0, 1).reshape(-1, 2), enc.grid, enc.cfg.patch)
+    return torch.nn.functional.binary_cross_entropy(g.clamp(1e-6, 1 - 1e-6), target)
 
 
 def make_batch(model, demos: dict, idx: np.ndarray, rng: np.random.Generator, unk_prob: float = UNK_PROB,
@@ -242,6 +279,11 @@ def run(demos: dict, out: str | os.PathLike, config: dict | None = None, backbon
         return (time.perf_counter() - t0) / (60 * minutes)
 
     g_weight = float(model.config.get("grounding_loss", 0.0))
+    n_parts = int(model.config.get("grounding_parts", 0))
+    if n_parts > 0 and g_weight > 0 and model.grounding and "keypoints" not in demos:
+        raise ValueError("config 'grounding_parts' > 0 needs the keypoint pixels of the demonstrations, and "
+                         "these have none (a folder made before they were stored): regenerate it with "
+                         "`python -m t2f_lite dataset`, or train with --grounding-parts 0")
     model.train()
     while (steps is None or step < steps) and (minutes is None or time.perf_counter() - t0 < 60 * minutes):
         f = min(max(fraction(), 0.0), 1.0)
@@ -254,6 +296,8 @@ def run(demos: dict, out: str | os.PathLike, config: dict | None = None, backbon
         loss = heatmap_loss(lp, lq, gp, gq)
         if ground is not None and g_weight > 0:
             loss = loss + g_weight * grounding_loss(model, ground, demos["pick"][idx], demos["place"][idx])
+            if n_parts > 0:
+                loss = loss + g_weight * part_grounding_loss(model, ground["patches"], demos, idx, n_parts, rng)
         opt.zero_grad(set_to_none=True)
         loss.backward()
         opt.step()
@@ -290,6 +334,10 @@ def cli(argv: list[str]) -> int:
                     help="multiply the fused tokens by the grounding map before the decoders")
     ap.add_argument("--grounding-loss", type=float, default=DEFAULT_CONFIG["grounding_loss"],
                     help="weight of the loss that keeps the grounding maps on the pick / place pixels")
+    ap.add_argument("--grounding-parts", type=int, default=DEFAULT_CONFIG["grounding_parts"],
+                    help="other keypoints per image whose part captions the grounding loss also scores")
+    ap.add_argument("--prior", type=float, default=DEFAULT_CONFIG["prior"],
+                    help="weight of log G added to the decoders' logits (model.grounding_prior; 0 = off)")
     ap.add_argument("--backbone", default="runs/siglip_lite.pt", help="pretrained SigLIP-lite or 'random'")
     ap.add_argument("--out", default="runs/perception.pt")
     ap.add_argument("--save-every", type=int, default=200)
@@ -306,7 +354,8 @@ def cli(argv: list[str]) -> int:
     if steps is None and a.minutes is None:
         a.minutes = 10.0
     config = {"peft": a.peft, "fusion": a.fusion, "grounding": not a.no_grounding, "gate": a.gate,
-              "grounding_loss": a.grounding_loss}
+              "grounding_loss": a.grounding_loss,
+              "grounding_parts": a.grounding_parts, "prior": a.prior if not a.no_grounding else 0.0}
     if a.backbone == "random":
         backbone = None
     else:

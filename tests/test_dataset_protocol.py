@@ -65,7 +65,34 @@ def test_generate_and_load(tmp_path):
         with np.load(tmp_path / s["file"]) as z:
             np.savez(old / s["file"], **{k: z[k] for k in ("rgb", "depth", "pick", "place")})
     assert "keypoints" not in load_demos(old) and "keypoints" not in load_shard(old, "shard_00000.npz")
+    assert "after_rgb" not in load_demos(old, outcomes=True)
     assert zipfile.is_zipfile(old / "shard_00000.npz")
+    # outcomes (generate(outcomes=True)): the observation after each step, loaded only when asked for
+    assert "after_rgb" not in load_demos(tmp_path, outcomes=True)
+    with_out = tmp_path / "outcomes"
+    generate(with_out, 66, seed=1, workers=1, progress=False, outcomes=True)
+    assert "after_rgb" not in load_demos(with_out) and "after_rgb" not in load_shard(with_out, "shard_00000.npz")
+    out = load_demos(with_out, outcomes=True)
+    assert out["after_rgb"].shape == (66, 224, 224, 3) and out["after_keypoints"].shape == (66, N_KEYPOINTS, 2)
+    assert np.array_equal(out["rgb"], mem["rgb"])                     # the inputs are unchanged
+    assert not np.array_equal(out["after_rgb"][0], out["rgb"][0])     # a step changes the cloth
+
+
+def test_outcomes_are_the_next_observation():
+    """episode(outcomes=True): a step's after-observation is the next step's observation; the
+    before-observations are the same with and without outcomes; shards carry them only if asked."""
+    from t2f_lite.dataset import episode
+    from t2f_lite.tasks import TASKS
+
+    steps = TASKS["TF"].steps
+    with_out, without = episode("TF", steps, 5, 64, outcomes=True), episode("TF", steps, 5, 64)
+    assert "after_rgb" not in without[0]
+    for a, b in zip(with_out, without):
+        assert np.array_equal(a["rgb"], b["rgb"]) and np.allclose(a["pick"], b["pick"])
+    assert np.array_equal(with_out[0]["after_rgb"], with_out[1]["rgb"])
+    assert np.array_equal(with_out[0]["after_keypoints"], with_out[1]["keypoints"], equal_nan=True)
+    assert "after_rgb" not in make_shard("train", 0, 0, 1, size=64)[0]
+    assert "after_rgb" in make_shard("train", 0, 0, 1, size=64, outcomes=True)[0]
 
 
 def test_damaged_shard_is_named(tmp_path):

@@ -168,13 +168,41 @@ def test_pretraining_is_deterministic_and_resumes(tmp_path):
 
     from t2f_lite.train import demos_from_records
 
-    demos = demos_from_records(make_shard("train", 0, 0, 6, size=64))
-    a = pretrain.run(demos, tmp_path / "a.pt", steps=2, batch=4, config=TINY, progress=False)
-    b = pretrain.run(demos, tmp_path / "b.pt", steps=1, batch=4, config=TINY, progress=False)
-    b = pretrain.run(demos, tmp_path / "b.pt", steps=2, batch=4, config=TINY, progress=False)  # resumed
+    demos = demos_from_records(make_shard("train", 0, 0, 6, size=64, outcomes=True))
+    a = pretrain.run(demos, tmp_path / "a.pt", steps=2, batch=4, config=TINY, progress=False, outcomes=True)
+    b = pretrain.run(demos, tmp_path / "b.pt", steps=1, batch=4, config=TINY, progress=False, outcomes=True)
+    b = pretrain.run(demos, tmp_path / "b.pt", steps=2, batch=4, config=TINY, progress=False,
+                     outcomes=True)                                                         # resumed
     assert a["step"] == b["step"] == 2 and a["captions"] == "keypoints"
     for k in a["state_dict"]:
         assert torch.allclose(a["state_dict"][k], b["state_dict"][k], atol=1e-6), k
+    assert a["outcomes"] is True and "after_rgb" in demos
     with pytest.raises(ValueError, match="captions=keypoints"):          # no mixing of runs
         pretrain.run(demos, tmp_path / "b.pt", steps=3, batch=4, config=TINY, progress=False,
-                     captions="steps")
+                     captions="steps", outcomes=False)
+    with pytest.raises(ValueError, match="outcomes=True; resuming"):
+        pretrain.run(demos, tmp_path / "b.pt", steps=3, batch=4, config=TINY, progress=False)
+    # without outcomes (the default) the pool is the before-observations only: another run
+    c = pretrain.run(demos, tmp_path / "c.pt", steps=2, batch=4, config=TINY, progress=False)
+    assert c["outcomes"] is False
+    assert any(not torch.equal(a["state_dict"][k], c["state_dict"][k]) for k in a["state_dict"])
+    # outcomes need the after-step arrays and keypoint captions: clear errors
+    no_after = {k: v for k, v in demos.items() if not k.startswith("after_")}
+    with pytest.raises(ValueError, match="after-step observations"):
+        pretrain.run(no_after, tmp_path / "d.pt", steps=1, config=TINY, progress=False, outcomes=True)
+    with pytest.raises(ValueError, match="needs captions='keypoints'"):
+        pretrain.run(demos, tmp_path / "d.pt", steps=1, config=TINY, progress=False, captions="steps",
+                     outcomes=True)
+
+
+def test_random_parts_name_the_outcome_keypoints():
+    from t2f_lite.garments import keypoint_names
+
+    rng = np.random.default_rng(0)
+    kp = np.random.default_rng(1).uniform(0, 64, (3, 9, 2)).astype(np.float32)
+    garments = ["towel", "tshirt", "trousers"]
+    ps, qs, uv = pretrain.random_parts(garments, kp, rng)
+    for i, g in enumerate(garments):
+        names = keypoint_names(g)
+        assert ps[i] != qs[i] and ps[i] in names and qs[i] in names
+        assert np.array_equal(uv[i], kp[i, [names.index(ps[i]), names.index(qs[i])]])

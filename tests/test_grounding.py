@@ -80,7 +80,7 @@ def test_models_with_and_without_grounding(tmp_path):
         out = m.features(x, ids)
         assert len(out) == (3 if grounding else 2)
         if grounding:
-            assert set(out[2]) == {"pick", "place"} and out[2]["pick"].shape == (1, 4, 4)
+            assert set(out[2]) == {"pick", "place", "patches"} and out[2]["pick"].shape == (1, 4, 4)
         M.save_model(m, tmp_path / "m.pt")
         back = M.load_model(tmp_path / "m.pt")
         assert back.grounding == grounding
@@ -105,3 +105,78 @@ def test_grounding_loss_is_lowest_on_the_pixels():
     wrong = {"pick": right["place"], "place": right["pick"]}
     lr, lw = float(grounding_loss(m, right, pick, place)), float(grounding_loss(m, wrong, pick, place))
     assert np.isfinite(lr) and lr < lw
+
+
+def test_grounding_prior_adds_weighted_log_map(tmp_path):
+    """model.grounding_prior: logits + prior * log(upsampled G, floored); the same weights with
+    prior 0 and 2 differ by exactly that term; bad weights and a prior without maps are errors;
+    checkpoints written before the option load without a prior."""
+    tiny = {"encoder": dict(image_size=64, patch=16, dim=16, vision_layers=1, text_layers=1, heads=2,
+                            mlp_ratio=2.0), "d_h": 4, "channels": 4}
+    ids = tokenize_batch(["Grasp the top left corner of the towel and place it to the centre"] * 2,
+                         L.build_vocab(), 32)
+    x = torch.randn(2, 4, 64, 64)
+    m = M.build_model({**tiny, "prior": 2.0}).eval()
+    assert m.prior == 2.0 and M.DEFAULT_CONFIG["prior"] == 0.0          # an option, off by default
+    with torch.no_grad():
+        lp2, lq2, g = m(x, ids, return_grounding=True)
+        m.prior = 0.0
+        lp0, lq0 = m(x, ids)
+    up = torch.nn.functional.interpolate(g["pick"][:, None], size=(64, 64), mode="bilinear",
+                                         align_corners=False)[:, 0]
+    assert torch.allclose(lp2 - lp0, 2.0 * up.clamp_min(M.PRIOR_FLOOR).log(), atol=1e-5)
+    assert torch.allclose(M.grounding_prior(lq0, g["place"], 2.0), lq2, atol=1e-5)
+    assert torch.isfinite(M.grounding_prior(lp0, torch.zeros_like(g["pick"]), 2.0)).all()   # floored
+    with pytest.raises(ValueError, match="needs the grounding maps"):
+        M.build_model({**tiny, "grounding": False, "prior": 1.0})
+    with pytest.raises(ValueError, match="finite weight >= 0"):
+        M.build_model({**tiny, "prior": -1.0})
+    assert M.build_model({**tiny, "grounding": False}).prior == 0.0     # no maps: no prior
+    m.prior = 2.0
+    M.save_model(m, tmp_path / "m.pt")
+    ck = torch.load(tmp_path / "m.pt", weights_only=True)
+    assert M.load_model(tmp_path / "m.pt").prior == 2.0
+    ck["config"].pop("prior")
+    torch.save(ck, tmp_path / "old.pt")
+    assert M.load_model(tmp_path / "old.pt").prior == 0.0
+
+
+def test_part_grounding_loss_scores_other_keypoints(tmp_path):
+    """train.part_grounding_loss: finite, deterministic in the rng, trains the text adapters, and
+    lower when G sits on the drawn keypoints than elsewhere; train.run needs keypoint pixels."""
+    from t2f_lite import train
+    from t2f_lite.dataset import make_shard
+
+    tiny = {"encoder": dict(image_size=64, patch=16, dim=16, vision_layers=1, text_layers=1, heads=2,
+                            mlp_ratio=2.0), "d_h": 4, "channels": 4}
+    m = M.build_model(tiny)
+    demos = train.demos_from_records(make_shard("train", 0, 0, 4, size=64))
+    idx = np.arange(4)
+    with torch.no_grad():
+        patches = m.encoder.encode_image(torch.randn(4, 4, 64, 64))
+    a = train.part_grounding_loss(m, patches, demos, idx, 2, np.random.default_rng(3))
+    b = train.part_grounding_loss(m, patches, demos, idx, 2, np.random.default_rng(3))
+    assert torch.isfinite(a) and float(a.detach()) == float(b.detach())
+    a.backward()
+    grads = [p.grad for n, p in m.encoder.named_parameters() if p.requires_grad and "text" in n]
+    assert grads and any(g is not None and float(g.abs().sum()) > 0 for g in grads)
+    # the loss is the BCE against the drawn keypoints' patches: maps on them score lower
+    import t2f_lite.grounding as G
+    from t2f_lite.encoder import patch_targets
+    from t2f_lite.pretrain import extra_keypoints
+
+    _, uv = extra_keypoints(demos["garment"], demos["pick_part"], demos["place_part"], demos["keypoints"],
+                            2, np.random.default_rng(3))
+    on = patch_targets(torch.from_numpy(uv).transpose(0, 1).reshape(-1, 2), 4, 16).clamp(0.01, 0.99)
+    orig = G.grounding_map
+    try:
+        G.grounding_map = lambda enc, f_o, pids, f_p=None: on.view(-1, 4, 4)
+        right = float(train.part_grounding_loss(m, patches, demos, idx, 2, np.random.default_rng(3)))
+        G.grounding_map = lambda enc, f_o, pids, f_p=None: on.flip(0).view(-1, 4, 4)
+        wrong = float(train.part_grounding_loss(m, patches, demos, idx, 2, np.random.default_rng(3)))
+    finally:
+        G.grounding_map = orig
+    assert right < wrong
+    no_kp = {k: v for k, v in demos.items() if k != "keypoints"}
+    with pytest.raises(ValueError, match="--grounding-parts 0"):
+        train.run(no_kp, tmp_path / "m.pt", {**tiny, "grounding_parts": 2}, steps=1, batch=2, progress=False)
