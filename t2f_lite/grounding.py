@@ -33,16 +33,16 @@ default) 80.7 / 58.4 (train flags: --no-grounding; --grounding-loss 0; --gate --
 --gate; none). One seed each: at this budget UT moves by tens of points between runs.
 
 The grounding prior (config "prior" w, `train --prior W`, default 0 = off; model.grounding_prior):
-the decoders' logits get
-w * log G added (G upsampled to the image, floored at 1e-4), so the heatmap is the product of two
-experts, sigmoid(heatmap) ~ sigmoid(decoder) * G^w: G says which part, the decoder which pixel.
+the decoders' logits get w * log G added (G upsampled to the image, floored at 1e-4), so the heatmap
+is the product of two experts, sigmoid(heatmap) ~ sigmoid(decoder) * G^w: G says which part, the
+decoder which pixel.
 Why it composes where the channel does not: in training, wherever G is low (the left sleeve, for
 "the right sleeve") the product is low whatever the decoder says, so the BCE no longer teaches the
 decoder to suppress the other sleeve; the shortcut "sleeve -> the right one" is explained away by G
 instead of being learnt. The part grounding loss (config "grounding_parts" k, `--grounding-parts K`,
-default 0; train.part_grounding_loss) keeps the pretraining's dense term on while the adapters train: k other
-keypoints per image, in seen part captions, against their patches, so that G stays right for phrases
-no training step uses ("the left sleeve"). Measured, one-thread runs (two at a time) from the
+default 0; train.part_grounding_loss) keeps the pretraining's dense term on while the adapters
+train: k other keypoints per image, in seen part captions, against their patches, so that G stays
+right for phrases no training step uses ("the left sleeve"). Measured, one-thread runs (two at a time) from the
 outcome-image backbone (pretrain.py --outcomes), grounding channel + grounding loss + part loss k = 3,
 prior w = 2 / 4 / 8 for 14.5 min (1,563 / 1,554 / 1,492 steps; `evaluate --episodes 50`, SI / UT
 average step success): 87.6 / 26.4 (TSF UT 4); 84.6 / 43.6 (TSF UT 54); 65.1 / 55.6 (TSF UT 88, TF

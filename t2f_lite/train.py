@@ -280,6 +280,11 @@ def run(demos: dict, out: str | os.PathLike, config: dict | None = None, backbon
 
     g_weight = float(model.config.get("grounding_loss", 0.0))
     n_parts = int(model.config.get("grounding_parts", 0))
+    from .garments import GARMENT_KINDS, keypoint_names
+    most = min(len(keypoint_names(k)) for k in GARMENT_KINDS) - 2      # keypoints besides pick and place
+    if not 0 <= n_parts <= most:
+        raise ValueError(f"config 'grounding_parts' must be between 0 and {most} (the named keypoints of the "
+                         f"smallest garment besides the pick and place parts), got {n_parts}")
     if n_parts > 0 and g_weight > 0 and model.grounding and "keypoints" not in demos:
         raise ValueError("config 'grounding_parts' > 0 needs the keypoint pixels of the demonstrations, and "
                          "these have none (a folder made before they were stored): regenerate it with "

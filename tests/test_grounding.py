@@ -177,6 +177,8 @@ def test_part_grounding_loss_scores_other_keypoints(tmp_path):
     finally:
         G.grounding_map = orig
     assert right < wrong
+    with pytest.raises(ValueError, match="'grounding_parts' must be between 0 and"):
+        train.run(demos, tmp_path / "m.pt", {**tiny, "grounding_parts": 99}, steps=1, batch=2, progress=False)
     no_kp = {k: v for k, v in demos.items() if k != "keypoints"}
     with pytest.raises(ValueError, match="--grounding-parts 0"):
         train.run(no_kp, tmp_path / "m.pt", {**tiny, "grounding_parts": 2}, steps=1, batch=2, progress=False)
