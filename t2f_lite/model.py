@@ -128,8 +128,6 @@ def build_model(config: dict | None = None, backbone: dict | None = None, seed: 
     (a SigLIPLite state dict, e.g. from pretrain.py; None = random), adapters injected into the
     encoder (config["peft"] in none | lora | ia3 | dora | full), everything else trainable."""
     cfg = {**DEFAULT_CONFIG, **(config or {})}
-    if not cfg["grounding"] and "prior" not in (config or {}):
-        cfg["prior"] = 0.0                     # no maps, no prior (an explicit prior > 0 is an error)
     cfg["encoder"] = {**DEFAULT_CONFIG["encoder"], **cfg.get("encoder", {})}
     cfg.setdefault("vocab", L.build_vocab())
     torch.manual_seed(seed)

@@ -72,6 +72,11 @@ def _choose(options, rng: np.random.Generator) -> str:
     return options[int(rng.integers(len(options)))]
 
 
+def garment_noun(garment: str, rng: np.random.Generator) -> str:
+    """A seen noun of a garment kind (language.GARMENT_WORDS[garment]["seen"]), e.g. "towel"."""
+    return _choose(L.GARMENT_WORDS[garment]["seen"], rng)
+
+
 def part_caption(part: str, noun: str, rng: np.random.Generator) -> str:
     """A seen-wording caption of one part of a garment, e.g. "the upper left corner of the towel"."""
     return _choose(PART_FORMS, rng).format(part=_choose(L.PARTS[part]["seen"], rng), noun=noun)
@@ -85,7 +90,7 @@ def make_captions(garments: list[str], pick_parts: list[str], place_parts: list[
     k = len(extra_parts[0]) if extra_parts else 0
     glob, parts = [], [[] for _ in range(2 + k)]
     for i, (g, p, q) in enumerate(zip(garments, pick_parts, place_parts)):
-        noun = _choose(L.GARMENT_WORDS[g]["seen"], rng)
+        noun = garment_noun(g, rng)
         glob.append(f"the {noun}")
         for j, part in enumerate([p, q] + (list(extra_parts[i]) if k else [])):
             parts[j].append(part_caption(part, noun, rng))
@@ -226,20 +231,20 @@ def run(demos: dict, out: str | os.PathLike, steps: int | None = None, minutes: 
         rng = np.random.default_rng([seed, step, 1])
         idx = np.sort(rng.choice(pool, size=min(batch, pool), replace=False))
         before, after = idx[idx < n], idx[idx >= n] - n                         # demo rows
-        x = batch_rgbd(np.concatenate([demos["rgb"][before]] + ([demos["after_rgb"][after]] if outcomes else [])),
-                       np.concatenate([demos["depth"][before]] + ([demos["after_depth"][after]] if outcomes else [])))
-        rows = np.concatenate([before, after])
-        gs = [demos["garment"][i] for i in rows]
+
+        def take(key: str) -> np.ndarray:             # the before rows, then the after rows' outcomes
+            return np.concatenate([demos[key][before]] + ([demos["after_" + key][after]] if len(after) else []))
+
+        x = batch_rgbd(take("rgb"), take("depth"))
+        gs = [demos["garment"][i] for i in np.concatenate([before, after])]
         ps, qs = [demos["pick_part"][i] for i in before], [demos["place_part"][i] for i in before]
         uv = np.stack([demos["pick"][before], demos["place"][before]], 1)      # (B, 2, 2)
-        kps = demos["keypoints"][before] if captions == "keypoints" else None
-        if outcomes and len(after):
+        if len(after):
             ap, aq, auv = random_parts(gs[len(before):], demos["after_keypoints"][after], rng)
             ps, qs, uv = ps + ap, qs + aq, np.concatenate([uv, auv])
-            kps = np.concatenate([kps, demos["after_keypoints"][after]])
         extra = None
         if captions == "keypoints":
-            extra, extra_uv = extra_keypoints(gs, ps, qs, kps, N_EXTRA_PARTS, rng)
+            extra, extra_uv = extra_keypoints(gs, ps, qs, take("keypoints"), N_EXTRA_PARTS, rng)
             uv = np.concatenate([uv, extra_uv], 1)                              # (B, 2 + k, 2)
         glob, *parts = make_captions(gs, ps, qs, rng, extra)
         l, parts = pretrain_loss(enc, x, glob, parts, torch.from_numpy(uv),

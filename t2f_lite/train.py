@@ -158,16 +158,18 @@ def word_dropout(ids: torch.Tensor, and_id: int, p: float, rng: np.random.Genera
     return ids.masked_fill(drop, 1)
 
 
+def map_bce(encoder, g: torch.Tensor, uv) -> torch.Tensor:
+    """The BCE, averaged over maps and patches, of grounding maps g (N, grid, grid) or (N, P) against
+    the pretraining's soft patch labels (encoder.patch_targets) at pixels uv (N, 2)."""
+    target = patch_targets(torch.as_tensor(np.asarray(uv, np.float32)), encoder.grid, encoder.cfg.patch)
+    return torch.nn.functional.binary_cross_entropy(g.flatten(1).clamp(1e-6, 1 - 1e-6), target)
+
+
 def grounding_loss(model, ground: dict, pick: np.ndarray, place: np.ndarray) -> torch.Tensor:
     """Keeps the grounding maps grounded while the adapters train (config "grounding_loss" weight):
-    the BCE, averaged over patches and both branches, of G_pick / G_place (B, g, g) against the
-    pretraining's soft patch labels at the demonstration's pick / place pixels (B, 2)."""
-    enc = model.encoder
-    total = 0.0
-    for g, uv in ((ground["pick"], pick), (ground["place"], place)):
-        target = patch_targets(torch.from_numpy(np.asarray(uv, np.float32)), enc.grid, enc.cfg.patch)
-        total = total + torch.nn.functional.binary_cross_entropy(g.flatten(1).clamp(1e-6, 1 - 1e-6), target)
-    return total / 2
+    map_bce of G_pick / G_place (B, g, g) at the demonstration's pick / place pixels (B, 2), averaged
+    over both branches."""
+    return (map_bce(model.encoder, ground["pick"], pick) + map_bce(model.encoder, ground["place"], place)) / 2
 
 
 def part_grounding_loss(model, patches: torch.Tensor, demos: dict, idx: np.ndarray, k: int,
@@ -175,21 +177,19 @@ def part_grounding_loss(model, patches: torch.Tensor, demos: dict, idx: np.ndarr
     """The pretraining's dense term kept on while the adapters train (config "grounding_parts" k):
     per image k named keypoints other than its pick and place parts (pretrain.extra_keypoints), each
     in a seen part caption (pretrain.part_caption), scored against the image's patches (B, P, D)
-    (grounding.grounding_map) -> BCE against the soft patch labels at the keypoints' pixels. It keeps
+    (grounding.grounding_map) -> map_bce at the keypoints' pixels. It keeps
     G right for phrases no training step uses, e.g. "the left sleeve" (the stated pretraining choice)."""
     from .grounding import grounding_map
-    from .pretrain import extra_keypoints, part_caption
+    from .pretrain import extra_keypoints, garment_noun, part_caption
 
     gs = [demos["garment"][i] for i in idx]
     names, uv = extra_keypoints(gs, [demos["pick_part"][i] for i in idx],
                                 [demos["place_part"][i] for i in idx], demos["keypoints"][idx], k, rng)
-    nouns = [L.GARMENT_WORDS[g]["seen"][int(rng.integers(len(L.GARMENT_WORDS[g]["seen"])))] for g in gs]
+    nouns = [garment_noun(g, rng) for g in gs]
     captions = [part_caption(names[i][j], nouns[i], rng) for j in range(k) for i in range(len(gs))]
-    enc = model.encoder
-    pids = tokenize_batch(captions, model.vocab, enc.cfg.max_len)                 # (k B, T)
-    g = grounding_map(enc, patches, pids).flatten(1)                               # (k B, P)
-    target = patch_targets(torch.from_numpy(uv).transpose(0, 1).reshape(-1, 2), enc.grid, enc.cfg.patch)
-    return torch.nn.functional.binary_cross_entropy(g.clamp(1e-6, 1 - 1e-6), target)
+    pids = tokenize_batch(captions, model.vocab, model.encoder.cfg.max_len)       # (k B, T): phrase j B + i
+    g = grounding_map(model.encoder, patches, pids)                                # (k B, g, g)
+    return map_bce(model.encoder, g, uv.transpose(1, 0, 2).reshape(-1, 2))
 
 
 def make_batch(model, demos: dict, idx: np.ndarray, rng: np.random.Generator, unk_prob: float = UNK_PROB,
@@ -360,7 +360,7 @@ def cli(argv: list[str]) -> int:
         a.minutes = 10.0
     config = {"peft": a.peft, "fusion": a.fusion, "grounding": not a.no_grounding, "gate": a.gate,
               "grounding_loss": a.grounding_loss,
-              "grounding_parts": a.grounding_parts, "prior": a.prior if not a.no_grounding else 0.0}
+              "grounding_parts": a.grounding_parts, "prior": a.prior}
     if a.backbone == "random":
         backbone = None
     else:
