@@ -2,12 +2,14 @@
 
 Each command lives in the module of the paper component it runs; that module's `cli(argv)` parses
 its own arguments, so `python -m t2f_lite <command> --help` shows them and only the components a
-command needs are imported.
+command needs are imported. Bad input (a ValueError or FileNotFoundError from a command) prints
+"error: <message>" and exits with status 2; T2F_LITE_TRACEBACK=1 shows the traceback instead.
 """
 from __future__ import annotations
 
 import importlib
 import json
+import os
 import sys
 
 # command -> (module, one-line help)
@@ -56,4 +58,10 @@ def main(argv: list[str] | None = None) -> int:
     if name == "bench":
         return bench(rest)
     module = importlib.import_module(f"t2f_lite.{COMMANDS[name][0]}")
-    return int(module.cli(rest) or 0)
+    try:
+        return int(module.cli(rest) or 0)
+    except (ValueError, FileNotFoundError) as exc:   # bad input: the message says what and what is allowed
+        if os.environ.get("T2F_LITE_TRACEBACK"):
+            raise
+        print(f"error: {exc}", file=sys.stderr)
+        return 2

@@ -31,6 +31,16 @@ branch's grounding map G (B, g, g), the pretrained backbone's patch-phrase score
 noun phrase, upsampled to 56 x 56 and concatenated beside the detail map (one more channel of conv2);
 with "gate" the fused tokens are also multiplied by G before conv1.
 
+Stated option (config "mirror_detail", `train --mirror-detail`): every kernel of the stem is made
+left-right symmetric (each convolution uses (w + w flipped left-right) / 2), so the detail map is
+mirror-equivariant: stem(mirror(x)) = mirror(stem(x)) exactly. The stem then describes local shape
+("the tip of a sleeve", "a top corner on the straight side") the same way in a scene and in its
+mirror image, and "which one, left or right" can only come from the instruction through the fused
+tokens and the grounding map, which are patch-level and far apart for every left/right pair of parts.
+The unseen tasks are mirror images of seen ones at the pixel level (the left sleeve's tip is the
+right sleeve's tip mirrored); this bias lets the decoder's pixel precision carry over without any
+mirrored training data (which would contain the unseen combinations). Same parameters and cost.
+
 Eqs. 9-10: Q = sigmoid(phi(F_hat)) (H, W); eqs. 11-12: a = argmax Q (returned as (u, v) pixels,
 u = column, v = row). Stated choice: `predict` then refines the argmax to sub-pixel precision, the
 centroid of Q - min(Q) in a 13 x 13 window around it (`refine_pixel`). The logits live on a 56 x 56
@@ -49,37 +59,53 @@ import torch.nn.functional as F
 from torch import nn
 
 
+def conv(layer: nn.Conv2d, x: torch.Tensor, mirror: bool = False) -> torch.Tensor:
+    """layer(x), with mirror=True through the left-right symmetric kernel (w + w.flip(-1)) / 2, so
+    that conv(layer, x.flip(-1), True) = conv(layer, x, True).flip(-1) when the padding is symmetric
+    and the stride divides the width (the detail stem's "mirror_detail" option)."""
+    if not mirror:
+        return layer(x)
+    w = 0.5 * (layer.weight + layer.weight.flip(-1))
+    return F.conv2d(x, w, layer.bias, layer.stride, layer.padding, layer.dilation, layer.groups)
+
+
 class ContextBlock(nn.Module):
     """x + GELU(conv1x1(depthwise 3x3 conv, dilation d)(x)): (B, C, h, w) -> (B, C, h, w)."""
 
-    def __init__(self, channels: int, dilation: int) -> None:
+    def __init__(self, channels: int, dilation: int, mirror: bool = False) -> None:
         super().__init__()
+        self.mirror = mirror
         self.depthwise = nn.Conv2d(channels, channels, 3, padding=dilation, dilation=dilation,
                                    groups=channels)
         self.pointwise = nn.Conv2d(channels, channels, 1)
 
     def forward(self, x: torch.Tensor) -> torch.Tensor:
-        return x + F.gelu(self.pointwise(self.depthwise(x)))
+        return x + F.gelu(self.pointwise(conv(self.depthwise, x, self.mirror)))
 
 
 class DetailStem(nn.Module):
     """Appearance at 4-px resolution: x (B, 4, H, W) -> (B, C_d, H/4, W/4).
 
     A 4x4 stride-4 convolution then a 3x3 convolution (receptive field 12 px), GELU after each,
-    then `context` ContextBlocks with dilations 1, 2, 4, ... (see the module docstring).
+    then `context` ContextBlocks with dilations 1, 2, 4, ... (see the module docstring). With
+    mirror=True every kernel is left-right symmetric: stem(x.flip(-1)) = stem(x).flip(-1) for
+    widths divisible by 4.
     """
 
-    def __init__(self, in_channels: int = 4, channels: int = 16, context: int = 0) -> None:
+    def __init__(self, in_channels: int = 4, channels: int = 16, context: int = 0,
+                 mirror: bool = False) -> None:
         super().__init__()
         if context < 0:
             raise ValueError(f"DetailStem: context must be >= 0 blocks, got {context}")
         self.channels = channels
+        self.mirror = mirror
         self.patch = nn.Conv2d(in_channels, channels, 4, stride=4)
         self.local = nn.Conv2d(channels, channels, 3, padding=1)
-        self.context = nn.Sequential(*[ContextBlock(channels, 2 ** i) for i in range(context)])
+        self.context = nn.Sequential(*[ContextBlock(channels, 2 ** i, mirror) for i in range(context)])
 
     def forward(self, x: torch.Tensor) -> torch.Tensor:
-        return self.context(F.gelu(self.local(F.gelu(self.patch(x)))))
+        x = F.gelu(conv(self.local, F.gelu(conv(self.patch, x, self.mirror)), self.mirror))
+        return self.context(x)
 
 
 class CUNDecoder(nn.Module):

@@ -30,7 +30,10 @@ FORMAT = "t2f_lite.perception/1"
 SHIPPED = Path(__file__).resolve().parent / "assets" / "perception.pt"
 DEFAULT_CONFIG = {"encoder": EncoderConfig().to_dict(), "peft": "dora", "r": 4, "alpha": 8.0,
                   "fusion": "cross", "d_h": 16, "channels": 16, "context": 5, "grounding": True,
-                  "gate": False, "grounding_loss": 1.0, "grounding_parts": 0, "prior": 0.0}
+                  "gate": False, "grounding_loss": 1.0, "grounding_parts": 0, "prior": 0.0,
+                  "mirror_detail": False}
+# what a checkpoint that has no such config key was trained with (load_model, train.init_config)
+LEGACY_DEFAULTS = {"context": 0, "grounding": False, "grounding_parts": 0, "prior": 0.0, "mirror_detail": False}
 PRIOR_FLOOR = 1e-4          # log G is clamped at log(1e-4): the prior can lower a logit by <= 9.2 * prior
 
 
@@ -78,7 +81,8 @@ class PerceptionModel(nn.Module):
                              "another language.py?)")
         self.and_id = self.vocab.index(L.AND)
         self.fusion = Fusion(enc.dim, config["d_h"], config["fusion"])
-        self.detail = DetailStem(4, config["channels"], config.get("context", 0))
+        self.detail = DetailStem(4, config["channels"], config.get("context", 0),
+                                 bool(config.get("mirror_detail", False)))
         self.grounding = bool(config.get("grounding", False))
         self.prior = float(config.get("prior", 0.0))
         if self.prior < 0 or not np.isfinite(self.prior):
@@ -160,10 +164,10 @@ def load_model(path: str | os.PathLike | None = None) -> PerceptionModel:
     ckpt = load_torch(path)
     if not isinstance(ckpt, dict) or ckpt.get("format") != FORMAT:
         raise ValueError(f"{path} is not a t2f_lite perception checkpoint (expected format {FORMAT!r})")
-    # checkpoints written before the context blocks / grounding maps / prior existed have no
-    # "context" / "grounding" / "grounding_parts" / "prior" key: a 12-px stem, no grounding maps,
-    # no part grounding loss, no prior
-    model = build_model({"context": 0, "grounding": False, "grounding_parts": 0, "prior": 0.0, **ckpt["config"]})
+    # checkpoints written before the context blocks / grounding maps / prior / mirror option existed
+    # have no "context" / "grounding" / "grounding_parts" / "prior" / "mirror_detail" key: a 12-px
+    # stem, no grounding maps, no part grounding loss, no prior, kernels as trained
+    model = build_model({**LEGACY_DEFAULTS, **ckpt["config"]})
     try:
         model.load_state_dict(ckpt["state_dict"])
     except RuntimeError as exc:

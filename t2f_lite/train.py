@@ -3,7 +3,8 @@ default) + fusion + CUN decoders, Adam, the BCE heatmap loss of eq. 14.
 
 `python -m t2f_lite train [--data DIR] [--n N] [--minutes M] [--epochs E] [--steps S] [--seed S]
 [--peft dora|lora|ia3|none|full] [--fusion cross|transformer] [--no-grounding] [--gate]
-[--grounding-loss W] [--grounding-parts K] [--prior W] [--backbone PATH|random] [--out PATH]`
+[--grounding-loss W] [--grounding-parts K] [--prior W] [--mirror-detail] [--backbone PATH|random]
+[--init CKPT] [--out PATH]`
 
 - Data: the training demonstrations of dataset.py (seen tasks, seen wording), generated into
   runs/demos_train_<n>_<seed> when --data is not given, then held in memory (load_demos).
@@ -26,6 +27,11 @@ default) + fusion + CUN decoders, Adam, the BCE heatmap loss of eq. 14.
   the end; the same command resumes it. With --steps or --epochs the run is deterministic on CPU for a
   seed (batches come from numpy generators seeded by (seed, step)); a --minutes budget stops at a
   time, so its step count depends on the machine.
+- Fine-tuning: --init CKPT starts from a perception checkpoint (e.g. the shipped one) instead of a
+  backbone: its architecture (encoder, adapters, fusion, grounding maps, gate) and all its weights,
+  with this run's loss options (--grounding-loss, --grounding-parts, --prior, --mirror-detail) and a
+  fresh optimizer;
+  the checkpoint written records the init checkpoint's path, md5 and meta ("init").
 """
 from __future__ import annotations
 
@@ -43,7 +49,7 @@ from .dataset import N_KEYPOINTS, OUTCOME_KEYS, generate, load_index, load_shard
 from .decoder import action_pixel, heatmap_loss
 from .encoder import batch_rgbd, patch_targets, tokenize_batch
 from .io import load_torch
-from .model import DEFAULT_CONFIG, FORMAT, build_model, save_model, trainable_fraction
+from .model import DEFAULT_CONFIG, FORMAT, LEGACY_DEFAULTS, build_model, save_model, trainable_fraction
 from .peft import trainable_parameters
 
 UNK_PROB = 0.1
@@ -232,16 +238,35 @@ def pixel_errors(model, demos: dict, batch: int = 32) -> dict:
 def run(demos: dict, out: str | os.PathLike, config: dict | None = None, backbone: dict | None = None,
         steps: int | None = None, minutes: float | None = None, seed: int = 0, batch: int = 16,
         lr: float = 1e-3, save_every: int = 200, progress: bool = True, threads: int = 2,
-        meta: dict | None = None):
+        meta: dict | None = None, init: dict | None = None):
     """Train (or resume) a perception model on in-memory demonstrations; returns the model.
 
     config: DEFAULT_CONFIG overrides (peft, fusion, encoder sizes); backbone: a SigLIP-lite state dict
-    (None: a random frozen encoder). Stops after `steps` or `minutes`, whichever comes first."""
+    (None: a random frozen encoder); init: a perception model state dict to start from (fine-tuning,
+    init_config builds the matching config; a resumed run ignores it). Stops after `steps` or
+    `minutes`, whichever comes first."""
     if steps is None and minutes is None:
         raise ValueError("give steps or minutes (or both: whichever ends first)")
     torch.set_num_threads(threads)
-    out = Path(out)
+    # a strong prior drives logits below -87, where sigmoid and its gradient are float32 denormals,
+    # which a CPU computes ~2x slower; flushed to zero (a difference below 1e-38) for this run
+    flush = torch.set_flush_denormal(True)
+    try:
+        return _run(demos, Path(out), config, backbone, steps, minutes, seed, batch, lr, save_every,
+                    progress, threads, meta, init)
+    finally:
+        if flush:
+            torch.set_flush_denormal(False)
+
+
+def _run(demos, out, config, backbone, steps, minutes, seed, batch, lr, save_every, progress, threads,
+         meta, init):
     model = build_model(config, backbone, seed)
+    if init is not None:
+        try:
+            model.load_state_dict(init)
+        except RuntimeError as exc:
+            raise ValueError(f"the init weights do not match the config: {str(exc)[:300]}") from None
     params = [p for p in model.parameters() if p.requires_grad]
     if not params:
         raise ValueError("nothing to train: the model has no trainable parameters")
@@ -317,6 +342,26 @@ def run(demos: dict, out: str | os.PathLike, config: dict | None = None, backbon
     return model.eval()
 
 
+ARCH_KEYS = ("peft", "fusion", "grounding", "gate")     # what --init takes from its checkpoint
+TUNE_KEYS = ("grounding_loss", "grounding_parts", "prior", "mirror_detail")   # what a fine-tuning run sets
+
+
+def init_config(ckpt: dict, config: dict, path: str = "the init checkpoint") -> dict:
+    """The config of a fine-tuning run: the init checkpoint's config (architecture, encoder,
+    vocabulary) with this run's options TUNE_KEYS (the losses, the prior, mirror_detail: none of
+    them changes a parameter's shape) from `config`.
+    An architecture option in `config` (ARCH_KEYS) that differs from the checkpoint's raises a
+    ValueError: the weights could not be loaded into it."""
+    if not isinstance(ckpt, dict) or ckpt.get("format") != FORMAT:
+        raise ValueError(f"{path} is not a t2f_lite perception checkpoint (expected format {FORMAT!r})")
+    base = {**LEGACY_DEFAULTS, **ckpt["config"]}          # as model.load_model
+    for k in ARCH_KEYS:
+        if k in config and config[k] != base.get(k, DEFAULT_CONFIG[k]):
+            raise ValueError(f"--init {path} has {k} = {base.get(k)!r}, but this run asks for "
+                             f"{config[k]!r}: fine-tuning keeps the checkpoint's architecture")
+    return {**base, **{k: config[k] for k in TUNE_KEYS if k in config}}
+
+
 def cli(argv: list[str]) -> int:
     """`python -m t2f_lite train`: see the module docstring."""
     from .pretrain import load_backbone
@@ -343,25 +388,36 @@ def cli(argv: list[str]) -> int:
                     help="other keypoints per image whose part captions the grounding loss also scores")
     ap.add_argument("--prior", type=float, default=DEFAULT_CONFIG["prior"],
                     help="weight of log G added to the decoders' logits (model.grounding_prior; 0 = off)")
+    ap.add_argument("--mirror-detail", action="store_true",
+                    help="left-right symmetric kernels in the decoders' detail stem (decoder.py)")
     ap.add_argument("--backbone", default="runs/siglip_lite.pt", help="pretrained SigLIP-lite or 'random'")
+    ap.add_argument("--init", default=None,
+                    help="fine-tune this perception checkpoint (its architecture and weights; --backbone unused)")
     ap.add_argument("--out", default="runs/perception.pt")
     ap.add_argument("--save-every", type=int, default=200)
     ap.add_argument("--eval-data", default=None, help="demonstrations to report pixel errors on")
     ap.add_argument("--threads", type=int, default=2, help="torch threads (1 is faster on a busy machine)")
     a = ap.parse_args(argv)
-    t_start = time.perf_counter()
-    root = ensure_demos(a.data, a.n, a.seed)
-    demos = load_demos(root, a.max_demos)
-    print(f"loaded {len(demos['rgb'])} demonstrations from {root} in {time.perf_counter() - t_start:.1f} s")
-    steps = a.steps
-    if a.epochs is not None:
-        steps = int(math.ceil(a.epochs * len(demos["rgb"]) / a.batch))
-    if steps is None and a.minutes is None:
-        a.minutes = 10.0
+    # the model's sources first (a missing or damaged file stops before the demonstrations load)
     config = {"peft": a.peft, "fusion": a.fusion, "grounding": not a.no_grounding, "gate": a.gate,
               "grounding_loss": a.grounding_loss,
-              "grounding_parts": a.grounding_parts, "prior": a.prior}
-    if a.backbone == "random":
+              "grounding_parts": a.grounding_parts, "prior": a.prior, "mirror_detail": a.mirror_detail}
+    init, meta = None, {"command": "python -m t2f_lite train " + " ".join(argv)}
+    if a.init is not None:
+        import hashlib
+
+        if not Path(a.init).is_file():
+            print(f"error: no checkpoint at {a.init} to fine-tune")
+            return 2
+        ck = load_torch(a.init)
+        given = {k: config[k] for k, flag in (("peft", "peft"), ("fusion", "fusion"),
+                                               ("grounding", "no_grounding"), ("gate", "gate"))
+                 if getattr(a, flag) != ap.get_default(flag)}         # architecture flags on the command line
+        config = init_config(ck, {**config, **given}, a.init)
+        init, backbone = ck["state_dict"], None
+        meta["init"] = {"path": a.init, "md5": hashlib.md5(Path(a.init).read_bytes()).hexdigest(),
+                        "meta": ck.get("meta", {})}
+    elif a.backbone == "random":
         backbone = None
     else:
         if not Path(a.backbone).is_file():
@@ -370,10 +426,19 @@ def cli(argv: list[str]) -> int:
             return 2
         enc_cfg, backbone = load_backbone(a.backbone)
         config["encoder"] = enc_cfg
-    meta = {"command": "python -m t2f_lite train " + " ".join(argv), "data": str(root),
-            "backbone": a.backbone}
+    meta["backbone"] = a.backbone if a.init is None else None
+    t_start = time.perf_counter()
+    root = ensure_demos(a.data, a.n, a.seed)
+    demos = load_demos(root, a.max_demos)
+    print(f"loaded {len(demos['rgb'])} demonstrations from {root} in {time.perf_counter() - t_start:.1f} s")
+    meta["data"] = str(root)
+    steps = a.steps
+    if a.epochs is not None:
+        steps = int(math.ceil(a.epochs * len(demos["rgb"]) / a.batch))
+    if steps is None and a.minutes is None:
+        a.minutes = 10.0
     model = run(demos, a.out, config, backbone, steps, a.minutes, a.seed, a.batch, a.lr,
-                a.save_every, threads=a.threads, meta=meta)
+                a.save_every, threads=a.threads, meta=meta, init=init)
     t, n = trainable_parameters(model)
     print(f"trained {model.meta['steps']} steps in {model.meta['elapsed_s']:.0f} s; trainable "
           f"{t} / {n} parameters ({100 * t / n:.2f} %) -> {a.out}")

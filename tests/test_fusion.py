@@ -141,3 +141,18 @@ def test_plain_function_equals_module():
     br = CrossAttentionBranch(8, 4).double()
     f_o, f_l, m = _inputs(4)
     assert torch.allclose(br(f_o, f_l, m), bidirectional_cross_attention(f_o, f_l, m, br.weights()))
+
+
+def test_mirror_detail_stem_is_exactly_mirror_equivariant():
+    torch.manual_seed(0)
+    x = torch.randn(2, 4, 64, 64, dtype=torch.float64)
+    stem = DetailStem(4, 6, 3, mirror=True).double()
+    assert torch.allclose(stem(x.flip(-1)), stem(x).flip(-1), atol=1e-12)
+    plain = DetailStem(4, 6, 3).double()
+    plain.load_state_dict(stem.state_dict())        # same parameters, kernels used as they are
+    assert not torch.allclose(plain(x.flip(-1)), plain(x).flip(-1), atol=1e-3)
+    # the symmetric kernel is a function of the stored one: gradients reach every weight
+    stem(x).sum().backward()
+    assert all(p.grad is not None and p.grad.abs().sum() > 0 for p in stem.parameters())
+    # vertical flips are not symmetrised: top and bottom stay distinguishable
+    assert not torch.allclose(stem(x.flip(-2)), stem(x).flip(-2), atol=1e-3)

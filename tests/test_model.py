@@ -135,3 +135,53 @@ def test_ablation_pixel_table_and_markdown():
     assert "| SigLIP-lite (sigmoid) | Cross-Attn | 50.0" in text and "| DoRA | 4.40 |" in text
     row = f"| DoRA (sigmoid, cross) | 5 | {px['SI']['pick_median_px']:.1f} |"
     assert row in text and "dora 7" in text
+
+
+def test_fine_tuning_starts_from_the_init_checkpoint(tmp_path, demos):
+    base = train.run(demos, tmp_path / "base.pt", TINY, steps=2, batch=4, progress=False)
+    ck = torch.load(tmp_path / "base.pt", weights_only=True)
+    # the init checkpoint's architecture, this run's loss options
+    cfg = train.init_config(ck, {"prior": 2.0, "grounding_parts": 1, "peft": "dora"})
+    assert cfg["prior"] == 2.0 and cfg["grounding_parts"] == 1
+    assert cfg["encoder"] == base.config["encoder"] and cfg["fusion"] == base.config["fusion"]
+    with pytest.raises(ValueError, match="fusion = 'cross'.*'transformer'"):
+        train.init_config(ck, {"fusion": "transformer"})
+    with pytest.raises(ValueError, match="not a t2f_lite perception checkpoint"):
+        train.init_config({"format": "other"}, {})
+    # zero learning rate: the fine-tuned weights are the init weights, not a fresh build
+    same = train.run(demos, tmp_path / "ft0.pt", cfg, steps=1, batch=4, lr=0.0, progress=False,
+                     init=ck["state_dict"])
+    fresh = M.build_model(cfg).state_dict()
+    sd = same.state_dict()
+    assert all(torch.equal(sd[k], ck["state_dict"][k]) for k in sd)
+    assert any(not torch.equal(sd[k], fresh[k]) for k in sd)
+    ft = train.run(demos, tmp_path / "ft.pt", cfg, steps=2, batch=4, progress=False, init=ck["state_dict"])
+    assert M.load_model(tmp_path / "ft.pt").prior == 2.0 and ft.meta["steps"] == 2
+    bad = {k: v for k, v in ck["state_dict"].items() if "decoder" not in k}
+    with pytest.raises(ValueError, match="init weights do not match"):
+        train.run(demos, tmp_path / "bad.pt", cfg, steps=1, batch=4, progress=False, init=bad)
+
+
+def test_train_cli_init_errors_are_clear(tmp_path, capsys):
+    from t2f_lite.cli import main
+
+    missing = str(tmp_path / "missing.pt")
+    assert main(["train", "--init", missing, "--steps", "1"]) == 2
+    assert f"no checkpoint at {missing}" in capsys.readouterr().out
+    (tmp_path / "damaged.pt").write_bytes(b"not a checkpoint")
+    assert main(["train", "--init", str(tmp_path / "damaged.pt"), "--steps", "1"]) == 2
+    assert "is damaged or not a t2f_lite checkpoint" in capsys.readouterr().err
+
+
+def test_mirror_detail_option_roundtrip(tmp_path):
+    m = M.build_model({**TINY, "mirror_detail": True})
+    assert m.detail.mirror and all(b.mirror for b in m.detail.context)
+    M.save_model(m, tmp_path / "m.pt")
+    assert M.load_model(tmp_path / "m.pt").detail.mirror
+    # a checkpoint from before the option has no key: loaded with the kernels as trained
+    ck = torch.load(tmp_path / "m.pt", weights_only=True)
+    del ck["config"]["mirror_detail"]
+    torch.save(ck, tmp_path / "old.pt")
+    assert not M.load_model(tmp_path / "old.pt").detail.mirror
+    # fine-tuning may switch it on (no parameter changes shape)
+    assert train.init_config(ck, {"mirror_detail": True})["mirror_detail"] is True
