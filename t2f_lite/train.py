@@ -29,8 +29,8 @@ default) + fusion + CUN decoders, Adam, the BCE heatmap loss of eq. 14.
   time, so its step count depends on the machine.
 - Fine-tuning: --init CKPT starts from a perception checkpoint (e.g. the shipped one) instead of a
   backbone: its architecture (encoder, adapters, fusion, grounding maps, gate) and all its weights,
-  with this run's loss options (--grounding-loss, --grounding-parts, --prior, --mirror-detail) and a
-  fresh optimizer;
+  with this run's options (--grounding-loss, --grounding-parts, --prior, --mirror-detail: the
+  command line's values, printed where they differ from the checkpoint's) and a fresh optimizer;
   the checkpoint written records the init checkpoint's path, md5 and meta ("init").
 """
 from __future__ import annotations
@@ -414,6 +414,9 @@ def cli(argv: list[str]) -> int:
                                                ("grounding", "no_grounding"), ("gate", "gate"))
                  if getattr(a, flag) != ap.get_default(flag)}         # architecture flags on the command line
         config = init_config(ck, {**config, **given}, a.init)
+        changed = [f"{k} {ck['config'].get(k, LEGACY_DEFAULTS.get(k))!r} -> {config[k]!r}" for k in TUNE_KEYS
+                   if config[k] != ck["config"].get(k, LEGACY_DEFAULTS.get(k, DEFAULT_CONFIG[k]))]
+        print(f"fine-tuning {a.init}" + (f"; changed options: {', '.join(changed)}" if changed else ""))
         init, backbone = ck["state_dict"], None
         meta["init"] = {"path": a.init, "md5": hashlib.md5(Path(a.init).read_bytes()).hexdigest(),
                         "meta": ck.get("meta", {})}
