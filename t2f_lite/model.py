@@ -148,11 +148,13 @@ def trainable_fraction(model: nn.Module) -> float:
     return 100.0 * t / n
 
 
-def save_model(model: PerceptionModel, path: str | os.PathLike, meta: dict | None = None) -> Path:
-    """Write a self-contained checkpoint atomically (config + full state dict + meta)."""
+def save_model(model: PerceptionModel, path: str | os.PathLike, meta: dict | None = None,
+               extra: dict | None = None) -> Path:
+    """Write a self-contained checkpoint atomically (config + full state dict + meta), with the
+    entries of `extra` beside them (train.py's "train_state")."""
     return save_torch(path, {"format": FORMAT, "config": model.config,
                              "state_dict": {k: v.detach().clone() for k, v in model.state_dict().items()},
-                             "meta": meta or {}})
+                             "meta": meta or {}, **(extra or {})})
 
 
 def load_model(path: str | os.PathLike | None = None) -> PerceptionModel:

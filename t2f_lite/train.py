@@ -36,6 +36,7 @@ default) + fusion + CUN decoders, Adam, the BCE heatmap loss of eq. 14.
 from __future__ import annotations
 
 import argparse
+import contextlib
 import math
 import os
 import time
@@ -235,6 +236,20 @@ def pixel_errors(model, demos: dict, batch: int = 32) -> dict:
 # the training loop
 # ------------------------------------------------------------------------------------------------
 
+@contextlib.contextmanager
+def flushed_denormals():
+    """Float32 denormals flushed to zero inside the block or the decorated call (run), restored to
+    off after it: a strong prior drives logits below -87, where sigmoid and its gradient are
+    denormals, which a CPU computes about 2x slower; the difference is below 1e-38."""
+    on = torch.set_flush_denormal(True)
+    try:
+        yield
+    finally:
+        if on:
+            torch.set_flush_denormal(False)
+
+
+@flushed_denormals()
 def run(demos: dict, out: str | os.PathLike, config: dict | None = None, backbone: dict | None = None,
         steps: int | None = None, minutes: float | None = None, seed: int = 0, batch: int = 16,
         lr: float = 1e-3, save_every: int = 200, progress: bool = True, threads: int = 2,
@@ -248,19 +263,7 @@ def run(demos: dict, out: str | os.PathLike, config: dict | None = None, backbon
     if steps is None and minutes is None:
         raise ValueError("give steps or minutes (or both: whichever ends first)")
     torch.set_num_threads(threads)
-    # a strong prior drives logits below -87, where sigmoid and its gradient are float32 denormals,
-    # which a CPU computes ~2x slower; flushed to zero (a difference below 1e-38) for this run
-    flush = torch.set_flush_denormal(True)
-    try:
-        return _run(demos, Path(out), config, backbone, steps, minutes, seed, batch, lr, save_every,
-                    progress, threads, meta, init)
-    finally:
-        if flush:
-            torch.set_flush_denormal(False)
-
-
-def _run(demos, out, config, backbone, steps, minutes, seed, batch, lr, save_every, progress, threads,
-         meta, init):
+    out = Path(out)
     model = build_model(config, backbone, seed)
     if init is not None:
         try:
@@ -291,12 +294,8 @@ def _run(demos, out, config, backbone, steps, minutes, seed, batch, lr, save_eve
         m = {**(meta or {}), "steps": step, "elapsed_s": round(time.perf_counter() - t0, 1),
              "n_demos": n, "seed": seed, "batch": batch, "lr": lr, "trainable_pct": t_pct}
         model.meta = m
-        save_model(model, out, m)
-        ck = load_torch(out)
-        ck["train_state"] = {"optimizer": opt.state_dict(), "step": step, "seed": seed,
-                             "elapsed_s": time.perf_counter() - t0, "history": history}
-        from .io import save_torch
-        save_torch(out, ck)
+        save_model(model, out, m, {"train_state": {"optimizer": opt.state_dict(), "step": step, "seed": seed,
+                                                   "elapsed_s": time.perf_counter() - t0, "history": history}})
 
     def fraction() -> float:
         if steps is not None:
@@ -414,8 +413,8 @@ def cli(argv: list[str]) -> int:
                                                ("grounding", "no_grounding"), ("gate", "gate"))
                  if getattr(a, flag) != ap.get_default(flag)}         # architecture flags on the command line
         config = init_config(ck, {**config, **given}, a.init)
-        changed = [f"{k} {ck['config'].get(k, LEGACY_DEFAULTS.get(k))!r} -> {config[k]!r}" for k in TUNE_KEYS
-                   if config[k] != ck["config"].get(k, LEGACY_DEFAULTS.get(k, DEFAULT_CONFIG[k]))]
+        before = {**LEGACY_DEFAULTS, **ck["config"]}
+        changed = [f"{k} {before.get(k)!r} -> {config[k]!r}" for k in TUNE_KEYS if before.get(k) != config[k]]
         print(f"fine-tuning {a.init}" + (f"; changed options: {', '.join(changed)}" if changed else ""))
         init, backbone = ck["state_dict"], None
         meta["init"] = {"path": a.init, "md5": hashlib.md5(Path(a.init).read_bytes()).hexdigest(),
