@@ -9,6 +9,9 @@ Splits (section IV-B):
   garment seeds below TEST_SEED_BASE;
 - test SI / UI / UT: the plans' seen-task steps in seen wording (SI) or unseen wording (UI), and the
   unseen-task steps in seen wording (UT); garment seeds from TEST_SEED_BASE on.
+- `--noise-mm` (train only): the expert executes every step with Gaussian noise on its pick and
+  place points and each record keeps the clean expert action on the state it sees (DART; episode):
+  the same seen steps and wordings, from the slightly wrong folds a policy leaves behind.
 
 On disk (a folder):
 - shard_00000.npz ...: arrays rgb (K, H, W, 3) uint8, depth (K, H, W) float32, pick (K, 2) and
@@ -77,16 +80,28 @@ def surface_pixel(xy: np.ndarray, depth: np.ndarray) -> np.ndarray:
     return uv[0]
 
 
-def episode(task: str, steps: tuple, seed: int, size: int = IMAGE_SIZE, outcomes: bool = False) -> list[dict]:
+def episode(task: str, steps: tuple, seed: int, size: int = IMAGE_SIZE, outcomes: bool = False,
+            noise_m: float = 0.0) -> list[dict]:
     """Run the expert through `steps` from garment seed `seed`; one record per step.
 
     Each record: rgb, depth (the observation before the step), pick / place pixels, keypoints
     (N_KEYPOINTS, 2) pixels of every named keypoint (keypoint_pixels), the sub-task, and its index;
     with `outcomes` also after_rgb, after_depth, after_keypoints: the observation after the step.
     Unseen-task steps are run too (the states after them are real), flagged.
+
+    noise_m > 0 (a stated addition, DART: Laskey et al. 2017, "disturbances for augmenting robot
+    trajectories"): the expert's executed pick and place points get Gaussian noise of this standard
+    deviation (metres, per coordinate; drawn from a generator seeded by the garment seed), while
+    every record keeps the clean expert action on the state it sees. Later steps then start from
+    slightly wrong folds, as a policy's own steps leave them, and are labelled with the expert's
+    correction: what a policy running a whole plan needs (pipeline.run), not the protocol, which
+    compares every step from the expert's state.
     """
     t = TASKS[task]
     cloth = make_garment(t.garment, seed)
+    if noise_m < 0 or not np.isfinite(noise_m):
+        raise ValueError(f"noise_m must be a finite number >= 0 metres, got {noise_m!r}")
+    noise = np.random.default_rng([int(seed), 13]) if noise_m > 0 else None
     out = []
     rgb, depth = render(cloth, size)
     keypoints = keypoint_pixels(cloth, size)
@@ -97,6 +112,8 @@ def episode(task: str, steps: tuple, seed: int, size: int = IMAGE_SIZE, outcomes
         place_px = surface_pixel(place, depth)
         rec = {"rgb": rgb, "depth": depth, "pick": pick_px.astype(np.float32),
                "place": place_px.astype(np.float32), "keypoints": keypoints, "sub": sub, "step": i}
+        if noise is not None:
+            pick, place = pick + noise.normal(0.0, noise_m, 2), place + noise.normal(0.0, noise_m, 2)
         pick_place(cloth, pick, place)
         rgb, depth = render(cloth, size)
         keypoints = keypoint_pixels(cloth, size)
@@ -140,9 +157,12 @@ def _wording(condition: str) -> str:
 
 
 def make_shard(condition: str, seed: int, shard: int, n: int, size: int = IMAGE_SIZE,
-               outcomes: bool = False) -> list[dict]:
+               outcomes: bool = False, noise_m: float = 0.0) -> list[dict]:
     """The demonstrations of one shard: n records from episodes seeded by (seed, condition, shard);
-    outcomes adds each step's after-observation (episode)."""
+    outcomes adds each step's after-observation, noise_m the expert's execution noise (episode;
+    training demonstrations only: the test splits are the protocol's clean expert states)."""
+    if noise_m and condition != "train":
+        raise ValueError(f"execution noise is for training demonstrations only, not {condition!r}")
     rng = np.random.default_rng([int(seed), CONDITIONS.index(condition), int(shard)])
     demos: list[dict] = []
     k = 0
@@ -150,7 +170,7 @@ def make_shard(condition: str, seed: int, shard: int, n: int, size: int = IMAGE_
         task, steps, gseed = _episode_plan(condition, shard * 7 + k, rng)
         k += 1
         garment = TASKS[task].garment
-        for rec in episode(task, steps, gseed, size, outcomes):
+        for rec in episode(task, steps, gseed, size, outcomes, noise_m):
             sub = rec["sub"]
             if not _keep(condition, sub):
                 continue
@@ -163,8 +183,8 @@ def make_shard(condition: str, seed: int, shard: int, n: int, size: int = IMAGE_
 
 
 def _write_shard(args: tuple) -> list[dict]:
-    out_dir, condition, seed, shard, n, size, outcomes = args
-    demos = make_shard(condition, seed, shard, n, size, outcomes)
+    out_dir, condition, seed, shard, n, size, outcomes, noise_m = args
+    demos = make_shard(condition, seed, shard, n, size, outcomes, noise_m)
     name = f"shard_{shard:05d}.npz"
     with atomic_path(Path(out_dir) / name) as tmp:
         np.savez_compressed(tmp, rgb=np.stack([d["rgb"] for d in demos]),
@@ -181,9 +201,11 @@ def _write_shard(args: tuple) -> list[dict]:
 
 
 def generate(out_dir: str | os.PathLike, n: int, seed: int = 0, condition: str = "train",
-             size: int = IMAGE_SIZE, workers: int = 2, progress: bool = True, outcomes: bool = False) -> Path:
+             size: int = IMAGE_SIZE, workers: int = 2, progress: bool = True, outcomes: bool = False,
+             noise_mm: float = 0.0) -> Path:
     """Generate n demonstrations of a condition (train | SI | UI | UT) into out_dir; returns it.
-    outcomes: also store each step's after-observation (for `pretrain --outcomes`).
+    outcomes: also store each step's after-observation (for `pretrain --outcomes`). noise_mm: the
+    expert's execution noise in millimetres (episode's noise_m; train only).
 
     Shards are made in `workers` processes; memory stays flat in n (only the index is kept).
     """
@@ -191,9 +213,14 @@ def generate(out_dir: str | os.PathLike, n: int, seed: int = 0, condition: str =
         raise ValueError(f"condition must be one of {CONDITIONS}, got {condition!r}")
     if not isinstance(n, (int, np.integer)) or n < 1:
         raise ValueError(f"n must be a positive integer, got {n!r}")
+    if noise_mm and condition != "train":
+        raise ValueError(f"execution noise is for training demonstrations only, not {condition!r}")
+    if noise_mm < 0 or not np.isfinite(noise_mm):
+        raise ValueError(f"noise_mm must be a finite number >= 0, got {noise_mm!r}")
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
-    jobs = [(str(out), condition, seed, s, min(SHARD_SIZE, n - s * SHARD_SIZE), size, outcomes)
+    jobs = [(str(out), condition, seed, s, min(SHARD_SIZE, n - s * SHARD_SIZE), size, outcomes,
+             noise_mm / 1000.0)
             for s in range((n + SHARD_SIZE - 1) // SHARD_SIZE)]
     records: list[dict] = []
     bar = _progress(len(jobs), f"demos ({condition})", progress)
@@ -211,7 +238,8 @@ def generate(out_dir: str | os.PathLike, n: int, seed: int = 0, condition: str =
     bar.close()
     write_json(out / "index.json", {
         "format": FORMAT, "image_size": size, "n": len(records), "condition": condition,
-        "seed": seed, "shards": [{"file": f"shard_{j[3]:05d}.npz", "n": j[4]} for j in jobs],
+        "seed": seed, **({"noise_mm": float(noise_mm)} if noise_mm else {}),
+        "shards": [{"file": f"shard_{j[3]:05d}.npz", "n": j[4]} for j in jobs],
         "demos": records}, indent=None)
     return out
 
@@ -309,7 +337,7 @@ class DemoDataset(_torch_dataset_base()):
 
 
 def cli(argv: list[str]) -> int:
-    """`python -m t2f_lite dataset --out DIR --n N --seed S [--condition train|SI|UI|UT]`."""
+    """`python -m t2f_lite dataset --out DIR --n N --seed S [--condition train|SI|UI|UT] [--noise-mm MM]`."""
     ap = argparse.ArgumentParser(prog="python -m t2f_lite dataset", description=cli.__doc__)
     ap.add_argument("--out", required=True, help="output folder")
     ap.add_argument("--n", type=int, required=True, help="number of demonstrations")
@@ -319,9 +347,12 @@ def cli(argv: list[str]) -> int:
     ap.add_argument("--workers", type=int, default=2)
     ap.add_argument("--outcomes", action="store_true",
                     help="also store each step's after-observation (for pretrain --outcomes)")
+    ap.add_argument("--noise-mm", type=float, default=0.0,
+                    help="the expert's execution noise (train only; episode's noise_m, in mm)")
     a = ap.parse_args(argv)
     try:
-        out = generate(a.out, a.n, a.seed, a.condition, a.size, a.workers, outcomes=a.outcomes)
+        out = generate(a.out, a.n, a.seed, a.condition, a.size, a.workers, outcomes=a.outcomes,
+                       noise_mm=a.noise_mm)
     except ValueError as exc:
         print(f"error: {exc}")
         return 2

@@ -1,13 +1,15 @@
 """Training the perception module (paper section III-E): frozen SigLIP-lite + adapters (DoRA by
 default) + fusion + CUN decoders, Adam, the BCE heatmap loss of eq. 14.
 
-`python -m t2f_lite train [--data DIR] [--n N] [--minutes M] [--epochs E] [--steps S] [--seed S]
+`python -m t2f_lite train [--data DIR [DIR ...]] [--n N] [--minutes M] [--epochs E] [--steps S] [--seed S]
 [--peft dora|lora|ia3|none|full] [--fusion cross|transformer] [--no-grounding] [--gate]
 [--grounding-loss W] [--grounding-parts K] [--prior W] [--mirror-detail] [--backbone PATH|random]
 [--init CKPT] [--out PATH]`
 
 - Data: the training demonstrations of dataset.py (seen tasks, seen wording), generated into
-  runs/demos_train_<n>_<seed> when --data is not given, then held in memory (load_demos).
+  runs/demos_train_<n>_<seed> when --data is not given, then held in memory (load_demos); several
+  folders are joined (concat_demos), e.g. clean demonstrations and ones made with the expert's
+  execution noise (`dataset --noise-mm`).
   Each step re-draws every instruction in SEEN wording from the demonstration's (pick part, place
   part, garment) (language.instruction(..., "seen")): more seen phrasings per image, same tasks.
   Word dropout: each word other than "and" becomes [UNK] with probability 0.1, so the model learns
@@ -120,6 +122,19 @@ def load_demos(root: str | os.PathLike, max_n: int | None = None, outcomes: bool
     for key in ("garment", "pick_part", "place_part", "instruction", "task", "condition"):
         out[key] = [d[key] for d in demos]
     return out
+
+
+def concat_demos(parts: list[dict]) -> dict:
+    """One load_demos dictionary of several (e.g. clean and noisy demonstrations, `train --data A B`):
+    arrays concatenated, lists joined; a key that not every part has is dropped. One part is
+    returned as it is; several are copied (peak memory: twice the arrays while joining)."""
+    if not parts:
+        raise ValueError("concat_demos needs at least one set of demonstrations")
+    if len(parts) == 1:
+        return parts[0]
+    keys = [k for k in parts[0] if all(k in p for p in parts)]
+    return {k: (np.concatenate([p[k] for p in parts]) if isinstance(parts[0][k], np.ndarray)
+                else [v for p in parts for v in p[k]]) for k in keys}
 
 
 def demos_from_records(records: list[dict]) -> dict:
@@ -366,9 +381,11 @@ def cli(argv: list[str]) -> int:
     from .pretrain import load_backbone
 
     ap = argparse.ArgumentParser(prog="python -m t2f_lite train", description=__doc__.split("\n")[0])
-    ap.add_argument("--data", default=None, help="training demonstrations folder (made if absent)")
+    ap.add_argument("--data", default=None, nargs="+",
+                    help="training demonstrations folder(s) (one is made if none is given)")
     ap.add_argument("--n", type=int, default=4000, help="demonstrations to generate if --data is absent")
-    ap.add_argument("--max-demos", type=int, default=None, help="use only the first N demonstrations")
+    ap.add_argument("--max-demos", type=int, default=None,
+                    help="use only the first N demonstrations (of each folder)")
     ap.add_argument("--minutes", type=float, default=None)
     ap.add_argument("--epochs", type=float, default=None)
     ap.add_argument("--steps", type=int, default=None)
@@ -430,10 +447,11 @@ def cli(argv: list[str]) -> int:
         config["encoder"] = enc_cfg
     meta["backbone"] = a.backbone if a.init is None else None
     t_start = time.perf_counter()
-    root = ensure_demos(a.data, a.n, a.seed)
-    demos = load_demos(root, a.max_demos)
-    print(f"loaded {len(demos['rgb'])} demonstrations from {root} in {time.perf_counter() - t_start:.1f} s")
-    meta["data"] = str(root)
+    roots = [ensure_demos(d, a.n, a.seed) for d in (a.data or [None])]
+    demos = concat_demos([load_demos(r, a.max_demos) for r in roots])
+    print(f"loaded {len(demos['rgb'])} demonstrations from {', '.join(map(str, roots))} in "
+          f"{time.perf_counter() - t_start:.1f} s")
+    meta["data"] = str(roots[0]) if len(roots) == 1 else [str(r) for r in roots]
     steps = a.steps
     if a.epochs is not None:
         steps = int(math.ceil(a.epochs * len(demos["rgb"]) / a.batch))

@@ -110,12 +110,46 @@ def test_damaged_shard_is_named(tmp_path):
 
 def test_training_demos_hold_no_unseen_combination_or_wording():
     held_out = unseen_combinations()
-    demos = make_shard("train", 0, 0, 120)
+    demos = make_shard("train", 0, 0, 120) + make_shard("train", 0, 1, 60, noise_m=0.012)
     unseen_words = set(L.words(" ".join(L.UNSEEN_TEMPLATES))) - set(L.seen_lexicon())
     for d in demos:
         assert (d["garment"], d["sub"].pick, d["sub"].place) not in held_out
         assert not set(L.words(d["instruction"])) & unseen_words
     assert {d["task"] for d in demos} == set(TASKS)
+
+
+def test_execution_noise_perturbs_states_not_labels(tmp_path):
+    """dataset.episode(noise_m): the expert executes a noisy action, each record keeps the clean
+    expert action on the state it sees (DART); step 1 starts from the same garment; deterministic;
+    train only; recorded in the index."""
+    from t2f_lite.dataset import episode, surface_pixel
+    from t2f_lite.tasks import oracle_action
+
+    steps = TASKS["TSF"].steps
+    clean = episode("TSF", steps, 3)
+    noisy = episode("TSF", steps, 3, noise_m=0.012)
+    again = episode("TSF", steps, 3, noise_m=0.012)
+    assert np.array_equal(clean[0]["rgb"], noisy[0]["rgb"])            # same first state
+    assert not np.array_equal(clean[1]["rgb"], noisy[1]["rgb"])        # perturbed later states
+    assert all(np.array_equal(a["rgb"], b["rgb"]) and np.array_equal(a["pick"], b["pick"])
+               for a, b in zip(noisy, again))
+    # the label of a later step is the expert's action on the perturbed state: replay the noise
+    from t2f_lite.cloth import make_garment, pick_place
+    from t2f_lite.camera import project
+    cloth = make_garment("tshirt", 3)
+    rng = np.random.default_rng([3, 13])
+    for i, sub in enumerate(steps):
+        pick, place = oracle_action(cloth, sub)
+        h = cloth.height[cloth.keypoints[sub.pick]]
+        assert np.allclose(project(np.array([[pick[0], pick[1], h]]), 224)[0][0], noisy[i]["pick"], atol=1e-4)
+        assert np.allclose(surface_pixel(place, noisy[i]["depth"]), noisy[i]["place"], atol=1e-4)
+        pick_place(cloth, pick + rng.normal(0, 0.012, 2), place + rng.normal(0, 0.012, 2))
+    with pytest.raises(ValueError, match="training demonstrations only"):
+        make_shard("UT", 0, 0, 2, noise_m=0.01)
+    with pytest.raises(ValueError, match=">= 0"):
+        episode("TSF", steps, 3, noise_m=-1.0)
+    out = generate(tmp_path / "n", 3, seed=1, workers=1, progress=False, noise_mm=12)
+    assert json.loads((out / "index.json").read_text())["noise_mm"] == 12.0
 
 
 def test_test_conditions():

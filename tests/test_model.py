@@ -185,3 +185,15 @@ def test_mirror_detail_option_roundtrip(tmp_path):
     assert not M.load_model(tmp_path / "old.pt").detail.mirror
     # fine-tuning may switch it on (no parameter changes shape)
     assert train.init_config(ck, {"mirror_detail": True})["mirror_detail"] is True
+
+
+def test_concat_demos_joins_folders(demos):
+    """train.concat_demos (`train --data A B`): arrays and lists joined in order; a key one part
+    lacks is dropped."""
+    both = train.concat_demos([demos, demos])
+    assert len(both["rgb"]) == 2 * len(demos["rgb"]) == len(both["instruction"])
+    assert np.array_equal(both["pick"][len(demos["rgb"]):], demos["pick"])
+    no_kp = {k: v for k, v in demos.items() if k != "keypoints"}
+    assert "keypoints" not in train.concat_demos([demos, no_kp])
+    with pytest.raises(ValueError, match="at least one"):
+        train.concat_demos([])
