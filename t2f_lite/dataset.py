@@ -80,6 +80,17 @@ def surface_pixel(xy: np.ndarray, depth: np.ndarray) -> np.ndarray:
     return uv[0]
 
 
+def check_noise(noise_m: float, condition: str = "train") -> float:
+    """The expert's execution noise (metres, episode's noise_m), checked once for every entry point:
+    a finite number >= 0, and 0 unless the demonstrations are training ones (the test splits are
+    the protocol's clean expert states)."""
+    if noise_m < 0 or not np.isfinite(noise_m):
+        raise ValueError(f"execution noise must be a finite number >= 0, got {noise_m * 1000:g} mm")
+    if noise_m and condition != "train":
+        raise ValueError(f"execution noise is for training demonstrations only, not {condition!r}")
+    return float(noise_m)
+
+
 def episode(task: str, steps: tuple, seed: int, size: int = IMAGE_SIZE, outcomes: bool = False,
             noise_m: float = 0.0) -> list[dict]:
     """Run the expert through `steps` from garment seed `seed`; one record per step.
@@ -97,10 +108,9 @@ def episode(task: str, steps: tuple, seed: int, size: int = IMAGE_SIZE, outcomes
     correction: what a policy running a whole plan needs (pipeline.run), not the protocol, which
     compares every step from the expert's state.
     """
+    noise_m = check_noise(noise_m)
     t = TASKS[task]
     cloth = make_garment(t.garment, seed)
-    if noise_m < 0 or not np.isfinite(noise_m):
-        raise ValueError(f"noise_m must be a finite number >= 0 metres, got {noise_m!r}")
     noise = np.random.default_rng([int(seed), 13]) if noise_m > 0 else None
     out = []
     rgb, depth = render(cloth, size)
@@ -161,8 +171,7 @@ def make_shard(condition: str, seed: int, shard: int, n: int, size: int = IMAGE_
     """The demonstrations of one shard: n records from episodes seeded by (seed, condition, shard);
     outcomes adds each step's after-observation, noise_m the expert's execution noise (episode;
     training demonstrations only: the test splits are the protocol's clean expert states)."""
-    if noise_m and condition != "train":
-        raise ValueError(f"execution noise is for training demonstrations only, not {condition!r}")
+    noise_m = check_noise(noise_m, condition)
     rng = np.random.default_rng([int(seed), CONDITIONS.index(condition), int(shard)])
     demos: list[dict] = []
     k = 0
@@ -213,14 +222,10 @@ def generate(out_dir: str | os.PathLike, n: int, seed: int = 0, condition: str =
         raise ValueError(f"condition must be one of {CONDITIONS}, got {condition!r}")
     if not isinstance(n, (int, np.integer)) or n < 1:
         raise ValueError(f"n must be a positive integer, got {n!r}")
-    if noise_mm and condition != "train":
-        raise ValueError(f"execution noise is for training demonstrations only, not {condition!r}")
-    if noise_mm < 0 or not np.isfinite(noise_mm):
-        raise ValueError(f"noise_mm must be a finite number >= 0, got {noise_mm!r}")
+    noise_m = check_noise(noise_mm / 1000.0, condition)          # before any folder or worker
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
-    jobs = [(str(out), condition, seed, s, min(SHARD_SIZE, n - s * SHARD_SIZE), size, outcomes,
-             noise_mm / 1000.0)
+    jobs = [(str(out), condition, seed, s, min(SHARD_SIZE, n - s * SHARD_SIZE), size, outcomes, noise_m)
             for s in range((n + SHARD_SIZE - 1) // SHARD_SIZE)]
     records: list[dict] = []
     bar = _progress(len(jobs), f"demos ({condition})", progress)
@@ -238,7 +243,7 @@ def generate(out_dir: str | os.PathLike, n: int, seed: int = 0, condition: str =
     bar.close()
     write_json(out / "index.json", {
         "format": FORMAT, "image_size": size, "n": len(records), "condition": condition,
-        "seed": seed, **({"noise_mm": float(noise_mm)} if noise_mm else {}),
+        "seed": seed, **({"noise_mm": float(noise_mm)} if noise_m else {}),
         "shards": [{"file": f"shard_{j[3]:05d}.npz", "n": j[4]} for j in jobs],
         "demos": records}, indent=None)
     return out
