@@ -167,3 +167,14 @@ def test_fuzz_invariants_small():
     res = fuzz(150, seed=3)
     assert res["fuzz_actions"] >= 147
     assert res["fuzz_failures"] == 0, res["fuzz_examples"]
+
+
+def test_a_part_under_a_fold_is_covered():
+    """cloth.is_covered: a corner folded over the centre covers it; the corner on top is in sight."""
+    from t2f_lite.sim.cloth import is_covered
+
+    towel = make_garment("towel", 0)
+    centre = towel.keypoints["centre"]
+    assert not is_covered(towel, centre)
+    pick_place(towel, keypoint_xy(towel, "top_left"), keypoint_xy(towel, "centre"))
+    assert is_covered(towel, centre) and not is_covered(towel, towel.keypoints["top_left"])

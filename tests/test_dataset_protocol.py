@@ -5,7 +5,15 @@ import numpy as np
 import pytest
 
 from t2f_lite.data import language as L
-from t2f_lite.data.dataset import N_KEYPOINTS, DemoDataset, gaussian_heatmap, generate, load_shard, make_shard
+from t2f_lite.data.dataset import (
+    N_KEYPOINTS,
+    TEST_SEED_BASE,
+    DemoDataset,
+    gaussian_heatmap,
+    generate,
+    load_shard,
+    make_shard,
+)
 from t2f_lite.data.protocol import evaluate, oracle_policy, random_policy, stateful
 from t2f_lite.data.tasks import TASKS, unseen_combinations
 from t2f_lite.sim.camera import unproject
@@ -87,7 +95,7 @@ def test_outcomes_are_the_next_observation():
     from t2f_lite.data.tasks import TASKS
 
     steps = TASKS["TF"].steps
-    with_out, without = episode("TF", steps, 5, 64, outcomes=True), episode("TF", steps, 5, 64)
+    with_out, without = episode("trousers", steps, 5, 64, outcomes=True), episode("trousers", steps, 5, 64)
     assert "after_rgb" not in without[0]
     for a, b in zip(with_out, without):
         assert np.array_equal(a["rgb"], b["rgb"]) and np.allclose(a["pick"], b["pick"])
@@ -128,9 +136,9 @@ def test_execution_noise_perturbs_states_not_labels(tmp_path):
     from t2f_lite.data.tasks import oracle_action
 
     steps = TASKS["TSF"].steps
-    clean = episode("TSF", steps, 3)
-    noisy = episode("TSF", steps, 3, noise_m=0.012)
-    again = episode("TSF", steps, 3, noise_m=0.012)
+    clean = episode("tshirt", steps, 3)
+    noisy = episode("tshirt", steps, 3, noise_m=0.012)
+    again = episode("tshirt", steps, 3, noise_m=0.012)
     assert np.array_equal(clean[0]["rgb"], noisy[0]["rgb"])            # same first state
     assert not np.array_equal(clean[1]["rgb"], noisy[1]["rgb"])        # perturbed later states
     assert all(np.array_equal(a["rgb"], b["rgb"]) and np.array_equal(a["pick"], b["pick"])
@@ -149,7 +157,7 @@ def test_execution_noise_perturbs_states_not_labels(tmp_path):
     with pytest.raises(ValueError, match="training demonstrations only"):
         make_shard("UT", 0, 0, 2, noise_m=0.01)
     with pytest.raises(ValueError, match=">= 0"):
-        episode("TSF", steps, 3, noise_m=-1.0)
+        episode("tshirt", steps, 3, noise_m=-1.0)
     out = generate(tmp_path / "n", 3, seed=1, workers=1, progress=False, noise_mm=12)
     assert json.loads((out / "index.json").read_text())["noise_mm"] == 12.0
 
@@ -181,6 +189,22 @@ def test_protocol_oracle_is_perfect_and_random_is_the_floor():
         assert oracle[c]["DTF"]["mpd"] < 1e-3
     rand = evaluate(random_policy(0), episodes=2, tasks=("DTF", "TF"))
     assert rand["SI"]["avg"]["sr"] < 15.0
+
+
+def test_noisy_oracle_loses_steps_as_its_noise_grows_and_repeats_by_seed():
+    """noisy_oracle_policy: sigma 0 is the expert; a few pixels of noise cost steps (a 1.25 cm test
+    forgives about 3 px at 4 mm per px); the same seed gives the same table; a bad sigma is refused."""
+    from t2f_lite.data.protocol import noisy_oracle_policy
+    zero = evaluate(noisy_oracle_policy(0.0), episodes=2, conditions=("SI",), tasks=("DTF",))
+    assert zero["SI"]["avg"]["sr"] == 100.0
+    loud = evaluate(noisy_oracle_policy(8.0, seed=3), episodes=2, conditions=("SI",), tasks=("DTF",))
+    assert loud["SI"]["avg"]["sr"] < 100.0 and loud["SI"]["avg"]["mpd"] > zero["SI"]["avg"]["mpd"]
+    assert evaluate(noisy_oracle_policy(8.0, seed=3), episodes=2, conditions=("SI",), tasks=("DTF",)) == loud
+    with pytest.raises(ValueError, match="pixels >= 0"):
+        noisy_oracle_policy(-1.0)
+    from t2f_lite.commands.evaluate import make_policy
+    with pytest.raises(ValueError, match="oracle policy only"):
+        make_policy("random", noise_px=1.0)
 
 
 def test_protocol_counts_only_policy_steps():
@@ -221,6 +245,69 @@ def test_training_and_pretraining_refuse_test_splits(tmp_path):
     with pytest.raises(ValueError, match="needs the demonstrations' split"):
         check_train_split({"rgb": np.zeros((1, 8, 8, 3), np.uint8)})
     assert not (tmp_path / "m.pt").exists() and not (tmp_path / "s.pt").exists()
+
+
+def test_full_and_open_splits_are_the_full_checkpoints_only(tmp_path):
+    """The full split stores every step of the tasks' plans (the unseen-task combinations too), the
+    open split open plans that fold; both train the full checkpoint only, never the benchmark one."""
+    from t2f_lite.data.dataset import check_train_split
+    from t2f_lite.training import train
+
+    full = make_shard("full", 0, 0, 40, size=64)
+    combos = {(r["garment"], r["sub"].pick, r["sub"].place) for r in full}
+    assert combos & unseen_combinations() and all(r["condition"] == "full" for r in full)
+    assert all(r["seed"] < TEST_SEED_BASE for r in full)
+    opened = make_shard("open", 0, 0, 24, size=64)
+    assert {r["garment"] for r in opened} == {"towel", "tshirt", "trousers"}
+    assert all(r["task"] == "open" and r["sub"].pick != r["sub"].place for r in opened)
+    tiny = {"encoder": dict(image_size=64, patch=16, dim=16, vision_layers=1, text_layers=1, heads=2,
+                            mlp_ratio=2.0, embed_dim=8, max_len=32), "d_h": 4, "channels": 4}
+    for recs in (full, opened):
+        demos = demos_from_records(recs)
+        with pytest.raises(ValueError, match="the train split only.*unseen-task combinations.*train --full"):
+            train.run(demos, tmp_path / "m.pt", tiny, steps=1, progress=False)
+        check_train_split(demos, "training", ("train", "full", "open"))
+    model = train.run(demos_from_records(full + opened), tmp_path / "f.pt", tiny, steps=1, batch=4,
+                      progress=False, kind="full")
+    assert model.meta["kind"] == "full"
+    with pytest.raises(ValueError, match="kind must be one of"):
+        train.run(demos_from_records(full), tmp_path / "g.pt", tiny, steps=1, progress=False, kind="product")
+
+
+def test_open_plans_fold_and_are_deterministic():
+    """Every step of an open plan grasps a part in sight (no fold covers it) and folds."""
+    from t2f_lite.data.tasks import MAX_OPEN_STEPS, Task, open_plan, run_oracle
+    from t2f_lite.sim.cloth import is_covered
+    from t2f_lite.sim.garments import keypoint_names
+
+    for garment in ("towel", "tshirt", "trousers"):
+        for seed in range(3):
+            plan = open_plan(garment, seed, np.random.default_rng([seed, 5]))
+            assert plan == open_plan(garment, seed, np.random.default_rng([seed, 5]))
+            assert 1 <= len(plan) <= MAX_OPEN_STEPS
+            assert all(s.pick in keypoint_names(garment) and s.place in keypoint_names(garment) for s in plan)
+            states = run_oracle(Task("open", garment, "an open plan", plan), seed=seed)
+            assert [h["mode"] for h in states[-1].history] == ["fold"] * len(plan)
+            assert not any(is_covered(state, state.keypoints[sub.pick]) for state, sub in zip(states, plan))
+    with pytest.raises(ValueError, match="unknown garment"):
+        open_plan("jacket", 0, np.random.default_rng(0))
+
+
+def test_paper_count_adds_the_expert_steps_and_the_open_split():
+    """sr_paper counts every step, the expert's too (Deng et al. / BiFold); sr only the policy's. A
+    policy that always misses: under UT (FCIF: the policy does 1 of 4 steps) its sr is 0 but the
+    expert's first two steps, made before the miss, are free successes; the open split has one row
+    per garment, every step by the policy, so there sr_paper = sr."""
+    def miss(rgb, depth, instruction):
+        return (0.0, 0.0), (0.0, 0.0)
+
+    t = evaluate(miss, episodes=2, conditions=("UT", "open"), tasks=("FCIF",))
+    assert t["UT"]["FCIF"]["sr"] == 0.0 and t["UT"]["FCIF"]["sr_paper"] == 50.0
+    assert set(t["open"]) == {"towel", "tshirt", "trousers", "avg"}
+    assert all(t["open"][g]["sr_paper"] == t["open"][g]["sr"] for g in t["open"])
+    oracle = evaluate(stateful(oracle_policy), episodes=2, conditions=("open",))
+    assert oracle["open"]["avg"]["sr"] == 100.0 and oracle["open"]["avg"]["episode_sr"] == 100.0
+    assert evaluate(stateful(oracle_policy), episodes=2, conditions=("open",)) == oracle   # deterministic
 
 
 def test_text_the_model_trains_on_holds_no_unseen_phrase():

@@ -135,20 +135,40 @@ def test_tiny_training_is_deterministic_and_resumes(tmp_path, demos, monkeypatch
     assert a.meta["steps"] == 4
 
 
-def test_shipped_checkpoint_loads():
-    assert M.SHIPPED.is_file(), f"the shipped checkpoint {M.SHIPPED} is missing (it is tracked in git)"
-    m = M.load_model()
-    assert M.SHIPPED.stat().st_size <= 10 * 1024 * 1024
+@pytest.mark.parametrize("name", list(M.CHECKPOINTS))
+def test_shipped_checkpoints_load_with_their_model_cards(name):
+    path = M.CHECKPOINTS[name]
+    assert path.is_file(), f"the shipped checkpoint {path} is missing (it is tracked in git)"
+    m = M.load_model(name)
+    assert path.stat().st_size <= 10 * 1024 * 1024 and m.path == path
     t, n = trainable_parameters(m)
     assert 100.0 * t / n <= 5.0
-    # its record (assets/perception.json) belongs to it and carries the measured table I figures
+    assert m.meta.get("kind", "benchmark") == name            # the benchmark one predates the key
+    # its model card (assets/<name>.json) belongs to it and carries the measured figures
     import json
 
-    info = json.loads(M.SHIPPED.with_suffix(".json").read_text())
+    info = json.loads(path.with_suffix(".json").read_text())
     assert info["train_steps"] == m.meta["steps"] and info["seed"] == m.meta["seed"]
     assert any(c.startswith("python -m t2f_lite train") for c in info["commands"])
+    assert info["kind"] == name and info["wording"]
     ev = info["evaluation_50_episodes"]
-    assert {"SI", "UI", "UT"} <= set(ev) and all(0 <= ev[c]["avg"]["sr"] <= 100 for c in ("SI", "UI", "UT"))
+    conditions = ("SI", "UI", "UT") if name == "benchmark" else ("open",)
+    assert set(conditions) <= set(ev) and all(0 <= ev[c]["avg"]["sr"] <= 100 for c in conditions)
+
+
+def test_checkpoints_by_name_path_or_default(tmp_path):
+    """load_model / predict take "benchmark", "full", a path, or None (the full one); a missing one
+    is a FileNotFoundError that lists the names."""
+    assert M.checkpoint_path(None) == M.CHECKPOINTS[M.DEFAULT_CHECKPOINT] == M.CHECKPOINTS["full"]
+    assert M.checkpoint_path("benchmark") == M.CHECKPOINTS["benchmark"]
+    assert M.checkpoint_path(str(M.CHECKPOINTS["benchmark"])) == M.CHECKPOINTS["benchmark"]
+    with pytest.raises(FileNotFoundError, match="benchmark, full"):
+        M.checkpoint_path(tmp_path / "none.pt")
+    d = make_shard("SI", 0, 0, 1)[0]
+    out = M.predict(None, d["rgb"], d["depth"], d["instruction"])          # the default, cached
+    assert M.cached_model(None) is M.cached_model("full")
+    again = M.predict(M.load_model("full"), d["rgb"], d["depth"], d["instruction"])
+    assert out["pick"] == again["pick"] and out["place"] == again["place"]
 
 
 def test_ablation_pixel_table_and_markdown():
@@ -284,7 +304,7 @@ def test_bench_pixels_distances(demos):
                for k in ("pick", "place", "g_pick", "g_place"))
     assert e["pick"].max() <= 64 * np.sqrt(2)
     assert bench_options("pixels", pixels.__doc__, ["--n", "5", "--seed", "2"]) == {
-        "fast": False, "checkpoint": None, "n": 5, "seed": 2}
+        "fast": False, "checkpoint": "benchmark", "n": 5, "seed": 2}
     with pytest.raises(ValueError, match="--n must be"):
         pixels.run(n=0)
 

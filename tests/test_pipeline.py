@@ -17,7 +17,7 @@ import pytest
 from t2f_lite.commands import demo as demo_command
 from t2f_lite.commands.bench import parse_seeds
 from t2f_lite.commands.main import main
-from t2f_lite.perception.model import SHIPPED
+from t2f_lite.perception.model import CHECKPOINTS
 from t2f_lite.planning.planner import PlanError
 from t2f_lite.robot.ur5 import UnreachableError
 from t2f_lite.system import episode_files
@@ -91,7 +91,7 @@ def test_missing_audio_is_a_clear_error(tmp_path):
 def test_bad_arguments_are_refused():
     with pytest.raises(ValueError, match="seed"):
         P.run("Fold the T-shirt", seed=-1, policy="oracle")
-    with pytest.raises(ValueError, match="folds a tshirt"):
+    with pytest.raises(ValueError, match="is about a T-shirt, but the garment is a towel"):
         P.run("Fold the T-shirt", garment="towel", policy="oracle")
     with pytest.raises(ValueError, match="policy must be"):
         P.run("Fold the T-shirt", policy="random")
@@ -116,8 +116,8 @@ def test_spoken_command_round_trip(tmp_path):
 
 
 def test_shipped_model_runs_the_pipeline_with_heatmaps():
-    assert SHIPPED.is_file(), f"the shipped checkpoint {SHIPPED} is missing (it is tracked in git)"
-    ep = P.run("Fold the T-shirt", seed=0)
+    assert CHECKPOINTS["full"].is_file(), f"the shipped checkpoint {CHECKPOINTS['full']} is missing"
+    ep = P.run("Fold the T-shirt", seed=0)                 # the default: the full checkpoint
     assert ep.policy == "model" and ep.metrics is not None
     for s in ep.steps:
         assert s["heat_pick"].shape == s["rgb"].shape[:2] and 0 <= s["heat_place"].min() <= s["heat_place"].max() <= 1
@@ -155,7 +155,31 @@ def test_bench_demo_options(tmp_path, capsys):
     assert "no perception checkpoint" in capsys.readouterr().err
     assert main(["bench", "sim", "--seeds", "3"]) == 2
     assert "unrecognized arguments: --seeds 3" in capsys.readouterr().err
-    assert main(["bench", "demo", "--seeds", "4", "--checkpoint", str(SHIPPED)]) == 0
+    assert main(["bench", "demo", "--seeds", "4", "--checkpoint", "benchmark"]) == 0
     figures = json.loads(capsys.readouterr().out.strip().splitlines()[-1])
-    assert figures["seeds"] == [4] and str(SHIPPED) in figures["policy"]
-    assert all(set(row) == {"4"} for row in figures["success_table"].values())
+    assert figures["seeds"] == [4] and "benchmark" in figures["policy"]
+    assert all(set(row) == {"listed", "other"} and all(set(r) == {"4"} for r in row.values())
+               for row in figures["success_table"].values())
+    listed = figures["successes"]["listed"]
+    assert listed["of"] == 5 and listed["total"] == sum(listed["per_task"].values())
+    assert all(v["listed"]["plan_task"] == t for t, v in figures["per_task"].items())
+
+
+def test_every_plan_is_scored_against_the_expert():
+    """An open command's plan (no task's) is scored like a task's: the expert executes the same
+    sub-tasks from the same start; the task is recognised from the plan, not the wording."""
+    def backend(messages):                      # a planner that writes one open sub-task
+        return "Plan:\n1. Grasp the left sleeve of the T-shirt and place it to the centre"
+
+    ep = P.run("whatever you like", seed=2, policy="oracle", backend=backend, robot=False)
+    assert ep.task is None and ep.garment == "tshirt" and len(ep.metrics["steps"]) == 1
+    assert ep.success is True and ep.metrics["final_mpd_m"] < 1e-3
+    plan = [f"Grasp the {a} of the towel and place it to the {b}"
+            for a, b in (("top left corner", "bottom left corner"), ("bottom right corner", "bottom left corner"))]
+    as_dsf = P.run("x", seed=2, policy="oracle", robot=False, backend=lambda m: "Plan:\n" + "\n".join(plan))
+    assert as_dsf.task == "DSF" and as_dsf.success is True
+    steps = P.plan_steps(plan)[1]
+    assert P.task_of_plan("towel", steps) == "DSF" and P.task_of_plan("towel", steps[:1]) is None
+    wrong = P.run("x", seed=2, policy=lambda rgb, depth, text: ((112, 112), (112, 112)), robot=False,
+                  backend=lambda m: "Plan:\n" + plan[0])
+    assert wrong.success is False and wrong.metrics["final_mpd_m"] > 0.0125

@@ -1,5 +1,6 @@
 """Pixel diagnostics of a perception checkpoint:
-`python -m t2f_lite bench pixels [--fast] [--checkpoint PATH] [--n N] [--seed S]`.
+`python -m t2f_lite bench pixels [--fast] [--checkpoint benchmark|full|PATH] [--n N] [--seed S]`
+(default: the benchmark checkpoint, the one the test splits are held out of).
 
 On N test demonstrations per condition (SI and UT; dataset.make_shard with seed S), per task: the
 median distance (px at 224; 1 px = 4 mm) from the expert's pick / place pixel to the model's action
@@ -20,7 +21,7 @@ from t2f_lite.training.demos import demos_from_records
 from t2f_lite.training.diagnostics import pixel_distances
 
 
-def run(fast: bool = False, checkpoint: str | None = None, n: int = 200, seed: int = 7) -> dict:
+def run(fast: bool = False, checkpoint: str | None = "benchmark", n: int = 200, seed: int = 7) -> dict:
     """The figures as a dict: {condition: {task: {"n", "pick_median_px", "place_median_px",
     "g_pick_median_px", "g_place_median_px"}}} and the checkpoint's name."""
     n = 20 if fast else n
@@ -42,5 +43,5 @@ def run(fast: bool = False, checkpoint: str | None = None, n: int = 200, seed: i
                 if e[key] is not None:
                     cell[f"{key}_median_px"] = round(float(np.median(e[key][sel])), 2)
             table[cond][task] = cell
-    return {"bench": "pixels", "checkpoint": checkpoint or "shipped", "seed": seed, "n_per_condition": n,
+    return {"bench": "pixels", "checkpoint": str(checkpoint), "seed": seed, "n_per_condition": n,
             "table": table}

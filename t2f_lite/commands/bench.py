@@ -2,8 +2,8 @@
 measured figures as one JSON line.
 
     bench sim | dataset | model | robot        [--fast]
-    bench demo    [--fast] [--seeds A-B | S,S,...] [--checkpoint PATH]
-    bench pixels  [--fast] [--checkpoint PATH] [--n N] [--seed S]
+    bench demo    [--fast] [--seeds A-B | S,S,...] [--checkpoint full|benchmark|PATH]
+    bench pixels  [--fast] [--checkpoint benchmark|full|PATH] [--n N] [--seed S]
 
 The bench module is imported when its name is given (importlib), so one bench does not pay for
 another's imports.
@@ -48,9 +48,9 @@ def bench_options(name: str, doc: str, argv: list[str]) -> dict:
     ap = _parser(name, doc)
     if name == "demo":
         ap.add_argument("--seeds", default=None, help="A-B (inclusive) or S,S,... (default 0-9; --fast: 0-1)")
-        ap.add_argument("--checkpoint", default=None, help="a perception checkpoint (default: the shipped one)")
+        ap.add_argument("--checkpoint", default=None, help="full | benchmark | PATH (default: full)")
     elif name == "pixels":
-        ap.add_argument("--checkpoint", default=None, help="a perception checkpoint (default: the shipped one)")
+        ap.add_argument("--checkpoint", default="benchmark", help="benchmark | full | PATH (default: benchmark)")
         ap.add_argument("--n", type=int, default=200, help="test demonstrations per condition (--fast: 20)")
         ap.add_argument("--seed", type=int, default=7)
     kwargs = vars(ap.parse_args(argv))

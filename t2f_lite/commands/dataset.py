@@ -8,18 +8,22 @@ from t2f_lite.sim.camera import IMAGE_SIZE
 
 
 def main(argv: list[str]) -> int:
-    """`python -m t2f_lite dataset --out DIR --n N --seed S [--condition train|SI|UI|UT] [--noise-mm MM]`."""
+    """`python -m t2f_lite dataset --out DIR --n N --seed S [--condition train|full|open|SI|UI|UT]
+    [--noise-mm MM]`: train is the benchmark checkpoint's data, full and open the full checkpoint's
+    (every task step with the unseen-task combinations; open plans over the garments' named parts),
+    SI / UI / UT the test splits."""
     ap = argparse.ArgumentParser(prog="python -m t2f_lite dataset", description=main.__doc__)
     ap.add_argument("--out", required=True, help="output folder")
     ap.add_argument("--n", type=int, required=True, help="number of demonstrations")
     ap.add_argument("--seed", type=int, default=0)
-    ap.add_argument("--condition", default="train", choices=CONDITIONS)
+    ap.add_argument("--condition", default="train", choices=CONDITIONS,
+                    help="train (default), full, open, or a test split SI / UI / UT (data/dataset.py)")
     ap.add_argument("--size", type=int, default=IMAGE_SIZE, help="image side in pixels")
     ap.add_argument("--workers", type=int, default=2)
     ap.add_argument("--outcomes", action="store_true",
                     help="also store each step's after-observation (for pretrain --outcomes)")
     ap.add_argument("--noise-mm", type=float, default=0.0,
-                    help="the expert's execution noise (train only; episode's noise_m, in mm)")
+                    help="the expert's execution noise (training splits only; episode's noise_m, in mm)")
     a = ap.parse_args(argv)
     try:
         out = generate(a.out, a.n, a.seed, a.condition, a.size, a.workers, outcomes=a.outcomes,

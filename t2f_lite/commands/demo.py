@@ -8,6 +8,7 @@ import sys
 import time
 from pathlib import Path
 
+from t2f_lite.perception.model import CHECKPOINTS, DEFAULT_CHECKPOINT
 from t2f_lite.planning.planner import PlanError
 from t2f_lite.robot.ur5 import UnreachableError
 from t2f_lite.sim.metrics import SUCCESS_MPD_M
@@ -18,7 +19,8 @@ from t2f_lite.system.pipeline import run
 
 def main(argv: list[str]) -> int:
     """`python -m t2f_lite demo "Fold the T-shirt" [--seed S] [--out DIR] [--audio F.wav] [--say]
-    [--json] [--no-html]`: the whole system on one command; writes the episode folder."""
+    [--checkpoint full|benchmark|PATH] [--json] [--no-html]`: the whole system on one command;
+    writes the episode folder."""
     t_start = time.perf_counter()
     ap = argparse.ArgumentParser(prog="python -m t2f_lite demo", description=main.__doc__)
     ap.add_argument("command", nargs="?", default=None, help='e.g. "Fold the T-shirt"')
@@ -29,7 +31,9 @@ def main(argv: list[str]) -> int:
                     "OUT/command.wav, then transcribe it (a speech round trip)")
     ap.add_argument("--policy", default="model", choices=("model", "oracle"),
                     help="model: the perception checkpoint (default); oracle: the expert stand-in")
-    ap.add_argument("--checkpoint", default=None, help="perception checkpoint (default: the shipped one)")
+    ap.add_argument("--checkpoint", default=DEFAULT_CHECKPOINT,
+                    help=f"perception checkpoint: {' | '.join(CHECKPOINTS)} | PATH (default: {DEFAULT_CHECKPOINT}, "
+                         "which knows every sub-task the planner writes; benchmark is the held-out one)")
     ap.add_argument("--json", action="store_true", help="end with one JSON line of the results")
     ap.add_argument("--no-html", action="store_true", help="skip the meshcat HTML (faster)")
     a = ap.parse_args(argv)
@@ -49,7 +53,7 @@ def main(argv: list[str]) -> int:
             source = a.command
         policy = "oracle" if a.policy == "oracle" else None
         Path(a.out).mkdir(parents=True, exist_ok=True)      # an unwritable folder fails before the run
-        ep = run(source, seed=a.seed, policy=policy, model=a.checkpoint)
+        ep = run(source, seed=a.seed, policy=policy, model=None if policy else a.checkpoint)
         files = write_episode(ep, a.out, html=not a.no_html)
     except (PlanError, ValueError, FileNotFoundError, RuntimeError, UnreachableError) as exc:
         print(f"error: {exc}", file=sys.stderr)
@@ -63,19 +67,18 @@ def main(argv: list[str]) -> int:
     print(f"plan ({len(ep.plan)} sub-tasks, {ep.garment}, seed {ep.seed}, policy {ep.policy}):")
     for i, s in enumerate(ep.plan, 1):
         print(f"  {i}. {s}")
-    if ep.metrics is not None:
-        print(f"metrics vs the oracle ({ep.task}):")
-        for s in ep.metrics["steps"]:
-            print(f"  step {s['step']}: MPD {1000 * s['mpd_m']:.1f} mm, IoU {s['iou']:.3f}, "
-                  f"success {s['success']}")
-        print(f"  episode: final MPD {1000 * ep.metrics['final_mpd_m']:.1f} mm "
-              f"(success < {1000 * SUCCESS_MPD_M:.1f} mm): {ep.metrics['success']}")
-    else:
-        print("metrics: none (the command is not one of the known tasks)")
+    which = f"the {ep.task} task's plan" if ep.task else "an open plan"
+    print(f"metrics vs the expert executing the same plan ({which}):")
+    for s in ep.metrics["steps"]:
+        print(f"  step {s['step']}: MPD {1000 * s['mpd_m']:.1f} mm, IoU {s['iou']:.3f}, "
+              f"success {s['success']}")
+    print(f"  episode: final MPD {1000 * ep.metrics['final_mpd_m']:.1f} mm "
+          f"(success < {1000 * SUCCESS_MPD_M:.1f} mm): {ep.metrics['success']}")
     print(f"wrote {a.out}/: {', '.join(Path(p).name for p in files.values())}")
     if a.json:
         print(json.dumps({"command": ep.input, "transcript": ep.transcript, "plan": ep.plan,
-                          "task": ep.task, "seed": ep.seed, "policy": ep.policy, "success": ep.success,
-                          "final_mpd_m": None if ep.metrics is None else ep.metrics["final_mpd_m"],
-                          "elapsed_s": round(elapsed, 3), "out": str(a.out)}))
+                          "task": ep.task, "seed": ep.seed, "policy": ep.policy,
+                          "checkpoint": None if a.policy == "oracle" else str(a.checkpoint),
+                          "success": ep.success, "final_mpd_m": ep.metrics["final_mpd_m"],
+                          "steps": ep.metrics["steps"], "elapsed_s": round(elapsed, 3), "out": str(a.out)}))
     return 0

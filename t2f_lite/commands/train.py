@@ -3,16 +3,19 @@
 `python -m t2f_lite train [--data DIR [DIR ...]] [--n N] [--minutes M] [--epochs E] [--steps S] [--seed S]
 [--peft dora|lora|ia3|none|full] [--fusion cross|transformer] [--no-grounding] [--gate]
 [--grounding-loss W] [--grounding-parts K] [--prior W] [--mirror-detail] [--occluders P]
-[--backbone PATH|random] [--init CKPT] [--out PATH]`
+[--augment P] [--full] [--backbone PATH|random] [--init CKPT] [--out PATH]`
 
 - Data: --data folders of `python -m t2f_lite dataset` (joined), or one generated into
   runs/demos_train_<n>_<seed> when none is given.
 - Checkpoint: --out (default runs/perception.pt), written every --save-every steps and at the end;
   the same command resumes it.
+- Kind: the benchmark checkpoint by default (only demonstrations of the train split: no unseen-task
+  combination, no unseen wording); --full trains the full checkpoint, which may read the full and
+  open splits too (every sub-task the planner can write). The kind is in the checkpoint's meta.
 - Fine-tuning: --init CKPT starts from a perception checkpoint instead of a backbone: its
   architecture (encoder, adapters, fusion, grounding maps, gate) and all its weights, with a fresh
   optimizer. The options that change no parameter's shape (--grounding-loss, --grounding-parts,
-  --prior, --mirror-detail / --no-mirror-detail, --occluders) keep the checkpoint's values unless
+  --prior, --mirror-detail / --no-mirror-detail, --occluders, --augment) keep the checkpoint's values unless
   given on the command line (a changed one is printed); the checkpoint written records the init
   checkpoint's path, md5 and meta ("init").
 """
@@ -78,6 +81,12 @@ def parser() -> argparse.ArgumentParser:
     ap.add_argument("--occluders", type=float, default=None,
                     help="probability of a random flap over a training image (occluders.py)"
                     + keep % DEFAULT_CONFIG["occluders"])
+    ap.add_argument("--augment", type=float, default=None,
+                    help="probability of a random rotation (up to 5 deg) and shift (up to 5 px) of a training "
+                         "image, labels moved with it (augment.py)" + keep % DEFAULT_CONFIG["augment"])
+    ap.add_argument("--full", action="store_true",
+                    help="train the full checkpoint: the full and open splits are allowed (default: the "
+                         "benchmark kind, train split only)")
     ap.add_argument("--backbone", default="runs/siglip_lite.pt", help="pretrained SigLIP-lite or 'random'")
     ap.add_argument("--init", default=None,
                     help="fine-tune this perception checkpoint (its architecture and weights; --backbone unused)")
@@ -139,7 +148,7 @@ def main(argv: list[str]) -> int:
     if steps is None and a.minutes is None:
         a.minutes = 10.0
     model = run(demos, a.out, config, backbone, steps, a.minutes, a.seed, a.batch, a.lr,
-                a.save_every, threads=a.threads, meta=meta, init=init)
+                a.save_every, threads=a.threads, meta=meta, init=init, kind="full" if a.full else "benchmark")
     t, n = trainable_parameters(model)
     print(f"trained {model.meta['steps']} steps in {model.meta['elapsed_s']:.0f} s; trainable "
           f"{t} / {n} parameters ({100 * t / n:.2f} %) -> {a.out}")

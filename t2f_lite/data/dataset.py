@@ -5,14 +5,19 @@ the instruction, the pick and place pixels, and (built on the fly) the Gaussian 
 Q^gt_pick and Q^gt_place (sigma 5 px at 224 px, peak 1, as in BiFold's ground-truth heatmaps).
 
 Splits (section IV-B):
-- train: seen wording, every plan and mirror variant of tasks.py, unseen-task steps never stored
-  (the steps after one are stored: tasks.training_plans, README "Data splits");
-  garment seeds below TEST_SEED_BASE;
+- train: the benchmark checkpoint's data: seen wording, every plan and mirror variant of tasks.py,
+  unseen-task steps never stored (the steps after one are stored: tasks.training_plans,
+  docs/data_splits.md); garment seeds below TEST_SEED_BASE;
+- full and open: the full checkpoint's data (a product, not a benchmark: it knows every sub-task the
+  planner can write): "full" stores every step of the five tasks' plans and variants, the
+  unseen-task combinations included; "open" stores open plans (tasks.open_plan: 1 to 4 folds of
+  random pairs of the garment's named parts, each from the state the earlier ones left). Seen
+  wording, garment seeds below TEST_SEED_BASE, as train;
 - test SI / UI / UT: the plans' seen-task steps in seen wording (SI) or unseen wording (UI), and the
   unseen-task steps in seen wording (UT); garment seeds from TEST_SEED_BASE on.
-- `--noise-mm` (train only): the expert executes every step with Gaussian noise on its pick and
-  place points and each record keeps the clean expert action on the state it sees (DART; episode):
-  the same seen steps and wordings, from the slightly wrong folds a policy leaves behind.
+- `--noise-mm` (training splits only): the expert executes every step with Gaussian noise on its
+  pick and place points and each record keeps the clean expert action on the state it sees (DART;
+  episode): the same steps and wordings, from the slightly wrong folds a policy leaves behind.
 
 On disk (a folder):
 - shard_00000.npz ...: arrays rgb (K, H, W, 3) uint8, depth (K, H, W) float32, pick (K, 2) and
@@ -36,7 +41,7 @@ from pathlib import Path
 import numpy as np
 
 from t2f_lite.data import language as L
-from t2f_lite.data.tasks import TASK_NAMES, TASKS, oracle_action, training_plans
+from t2f_lite.data.tasks import TASK_NAMES, TASKS, open_plan, oracle_action, training_plans
 from t2f_lite.io import atomic_path, write_json
 from t2f_lite.sim.camera import CAMERA_HEIGHT_M, IMAGE_SIZE, project
 from t2f_lite.sim.cloth import make_garment, pick_place
@@ -46,7 +51,9 @@ from t2f_lite.sim.rendering import check_image_size, render
 FORMAT = "t2f_lite-demos-1"
 TEST_SEED_BASE = 1_000_000
 SHARD_SIZE = 64
-CONDITIONS = ("train", "SI", "UI", "UT")
+CONDITIONS = ("train", "SI", "UI", "UT", "full", "open")    # the index seeds each shard: append only
+TRAIN_SPLITS = ("train", "full", "open")                     # what a training run may read
+BENCHMARK_SPLITS = ("train",)                                # ... the benchmark checkpoint's
 N_KEYPOINTS = max(len(keypoint_names(k)) for k in GARMENT_KINDS)
 OUTCOME_KEYS = ("after_rgb", "after_depth", "after_keypoints")
 
@@ -90,30 +97,36 @@ def check_noise(noise_m: float, condition: str = "train") -> float:
     the protocol's clean expert states)."""
     if noise_m < 0 or not np.isfinite(noise_m):
         raise ValueError(f"execution noise must be a finite number >= 0, got {noise_m * 1000:g} mm")
-    if noise_m and condition != "train":
+    if noise_m and condition not in TRAIN_SPLITS:
         raise ValueError(f"execution noise is for training demonstrations only, not {condition!r}")
     return float(noise_m)
 
 
-def check_train_split(demos: dict, what: str = "training") -> None:
-    """Refuse an empty set, or demonstrations of a test split (SI / UI / UT), for training or
-    pretraining: a test folder passed as --data would put unseen wording or unseen-task steps into
-    training. demos: a demos.load_demos dictionary (its "rgb" array and "condition" list)."""
+def check_train_split(demos: dict, what: str = "training", allowed: tuple = BENCHMARK_SPLITS) -> None:
+    """Refuse an empty set, or demonstrations of another split than `allowed`, for training or
+    pretraining: a test folder (SI / UI / UT) passed as --data would put unseen wording or
+    unseen-task steps into training, and the full checkpoint's splits (full, open: the unseen-task
+    combinations) do not belong in the benchmark checkpoint's. demos: a demos.load_demos
+    dictionary (its "rgb" array and "condition" list)."""
     if len(demos.get("rgb", ())) == 0:
         raise ValueError(f"{what} needs at least one demonstration, got none")
     if "condition" not in demos:
         raise ValueError(f"{what} needs the demonstrations' split (the 'condition' of each; "
                          f"demos.load_demos and demos.demos_from_records give it)")
-    bad = sorted({c for c in demos["condition"] if c != "train"})
+    bad = sorted({c for c in demos["condition"] if c not in allowed})
     if bad:
-        raise ValueError(f"{what} takes demonstrations of the train split only, and these hold "
-                         f"{', '.join(bad)} ones (test data): make training data with "
-                         f"`python -m t2f_lite dataset --condition train`")
+        test = [c for c in bad if c not in TRAIN_SPLITS]
+        why = "test data" if test else "the full checkpoint's data, with the unseen-task combinations"
+        splits = f"the {allowed[0]} split" if len(allowed) == 1 else f"the {' / '.join(allowed)} splits"
+        raise ValueError(f"{what} takes demonstrations of {splits} only, and "
+                         f"these hold {', '.join(bad)} ones ({why}): make training data with "
+                         f"`python -m t2f_lite dataset --condition {allowed[0]}`"
+                         + ("" if test else " (or train the full checkpoint: train --full)"))
 
 
-def episode(task: str, steps: tuple, seed: int, size: int = IMAGE_SIZE, outcomes: bool = False,
+def episode(garment: str, steps: tuple, seed: int, size: int = IMAGE_SIZE, outcomes: bool = False,
             noise_m: float = 0.0) -> list[dict]:
-    """Run the expert through `steps` from garment seed `seed`; one record per step.
+    """Run the expert through `steps` on a `garment` from garment seed `seed`; one record per step.
 
     Each record: rgb, depth (the observation before the step), pick / place pixels, keypoints
     (N_KEYPOINTS, 2) pixels of every named keypoint (keypoint_pixels), the sub-task, and its index;
@@ -129,8 +142,7 @@ def episode(task: str, steps: tuple, seed: int, size: int = IMAGE_SIZE, outcomes
     compares every step from the expert's state.
     """
     noise_m = check_noise(noise_m)
-    t = TASKS[task]
-    cloth = make_garment(t.garment, seed)
+    cloth = make_garment(garment, seed)
     noise = np.random.default_rng([int(seed), 13]) if noise_m > 0 else None
     out = []
     rgb, depth = render(cloth, size)
@@ -165,20 +177,27 @@ def keypoint_pixels(cloth, size: int = IMAGE_SIZE) -> np.ndarray:
     return out
 
 
-def _episode_plan(condition: str, k: int, rng: np.random.Generator) -> tuple[str, tuple, int]:
-    """Episode k of a condition: (task, steps, garment seed), deterministic in (rng, k)."""
+def _episode_plan(condition: str, k: int, rng: np.random.Generator) -> tuple[str, str, tuple, int]:
+    """Episode k of a condition: (task, garment, steps, garment seed), deterministic in (rng, k);
+    the task of an open plan is "open"."""
+    if condition == "open":
+        garment = GARMENT_KINDS[k % len(GARMENT_KINDS)]
+        seed = int(rng.integers(0, TEST_SEED_BASE))
+        return "open", garment, open_plan(garment, seed, rng), seed
     task = TASK_NAMES[k % len(TASK_NAMES)]
-    if condition == "train":
-        plans = training_plans(task)
+    if condition in ("train", "full"):
+        plans = training_plans(task) if condition == "train" else [TASKS[task].steps, *TASKS[task].variants]
         steps = plans[int(rng.integers(len(plans)))]
         seed = int(rng.integers(0, TEST_SEED_BASE))
     else:
         steps = TASKS[task].steps
         seed = TEST_SEED_BASE + int(rng.integers(0, TEST_SEED_BASE))
-    return task, steps, seed
+    return task, TASKS[task].garment, steps, seed
 
 
 def _keep(condition: str, sub) -> bool:
+    if condition in ("full", "open"):
+        return True
     return sub.unseen if condition == "UT" else not sub.unseen
 
 
@@ -196,10 +215,9 @@ def make_shard(condition: str, seed: int, shard: int, n: int, size: int = IMAGE_
     demos: list[dict] = []
     k = 0
     while len(demos) < n:
-        task, steps, gseed = _episode_plan(condition, shard * 7 + k, rng)
+        task, garment, steps, gseed = _episode_plan(condition, shard * 7 + k, rng)
         k += 1
-        garment = TASKS[task].garment
-        for rec in episode(task, steps, gseed, size, outcomes, noise_m):
+        for rec in episode(garment, steps, gseed, size, outcomes, noise_m):
             sub = rec["sub"]
             if not _keep(condition, sub):
                 continue
@@ -232,9 +250,9 @@ def _write_shard(args: tuple) -> list[dict]:
 def generate(out_dir: str | os.PathLike, n: int, seed: int = 0, condition: str = "train",
              size: int = IMAGE_SIZE, workers: int = 2, progress: bool = True, outcomes: bool = False,
              noise_mm: float = 0.0) -> Path:
-    """Generate n demonstrations of a condition (train | SI | UI | UT) into out_dir; returns it.
-    outcomes: also store each step's after-observation (for `pretrain --outcomes`). noise_mm: the
-    expert's execution noise in millimetres (episode's noise_m; train only).
+    """Generate n demonstrations of a condition (train | full | open | SI | UI | UT) into out_dir;
+    returns it. outcomes: also store each step's after-observation (for `pretrain --outcomes`).
+    noise_mm: the expert's execution noise in millimetres (episode's noise_m; training splits only).
 
     Shards are made in `workers` processes; memory stays flat in n (only the index is kept).
     """

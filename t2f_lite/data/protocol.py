@@ -6,7 +6,15 @@ step the policy executed, its cloth is compared with the expert's cloth after th
 IoU, success = MPD < 0.0125 m. Under seen (SI) and unseen (UI) instructions the steps flagged as
 unseen tasks are executed by the expert (from the policy's current state); under unseen tasks (UT)
 only the flagged steps are executed by the policy. The step success rate counts only the steps the
-policy executed; the whole-episode success (final state within the threshold) is reported beside it.
+policy executed; the whole-episode success (final state within the threshold) is reported beside it,
+and so is the paper's count ("sr_paper"): Deng et al.'s and BiFold's evaluators compare the cloth
+after every step, the expert-executed ones too, and average over all of them, so an expert step
+before any policy step is a free success and one after a policy error inherits it.
+
+The open split ("open", a product figure rather than a benchmark one): held-out open plans
+(tasks.open_plan on test seeds: 1 to 4 folds of random pairs of a garment's named parts, each
+grasping a part in sight) in the canonical wording the planner writes, every step executed by the
+policy; one row per garment.
 
 A policy is a plain function (rgb (H, W, 3) uint8, depth (H, W) float32, instruction str) ->
 (pick (u, v), place (u, v)) in pixels. Its pixels become table points through the depth image and the
@@ -20,15 +28,17 @@ import numpy as np
 
 from t2f_lite.data import language as L
 from t2f_lite.data.dataset import TEST_SEED_BASE, surface_pixel
-from t2f_lite.data.tasks import TASK_NAMES, check_task, oracle_action
+from t2f_lite.data.tasks import TASK_NAMES, check_task, open_plan, oracle_action
 from t2f_lite.robot.pixel_to_3d import pixel_depth
 from t2f_lite.sim.camera import IMAGE_SIZE, project, unproject
 from t2f_lite.sim.cloth import Cloth, copy_cloth, keypoint_xy, make_garment, pick_place
+from t2f_lite.sim.garments import GARMENT_KINDS, check_kind
 from t2f_lite.sim.metrics import SUCCESS_MPD_M, mask_iou, mpd
 from t2f_lite.sim.rendering import cloth_mask, depth_mask, render
 
 Policy = Callable[[np.ndarray, np.ndarray, str], tuple]
-CONDITIONS = ("SI", "UI", "UT")
+CONDITIONS = ("SI", "UI", "UT", "open")     # the index seeds each row's generator: append only
+BENCHMARK_CONDITIONS = ("SI", "UI", "UT")
 EVAL_SEED_BASE = TEST_SEED_BASE + 500_000  # episodes of the protocol: test seeds, apart from demos
 
 
@@ -56,6 +66,25 @@ def oracle_policy(get_state: Callable[[], Cloth]) -> Policy:
     return policy
 
 
+def noisy_oracle_policy(sigma_px: float, seed: int = 0) -> Callable:
+    """The expert with Gaussian pixel noise: its pick and place pixels each moved by N(0, sigma_px^2)
+    on both coordinates (a stateful factory for evaluate). How far from 100 % it falls shows how
+    many pixels of error a split's success test forgives (docs/experiments.md)."""
+    if not (np.isfinite(sigma_px) and sigma_px >= 0):
+        raise ValueError(f"the noise must be a finite number of pixels >= 0, got {sigma_px!r}")
+    rng = np.random.default_rng(seed)
+
+    def factory(get_state: Callable[[], Cloth]) -> Policy:
+        expert = oracle_policy(get_state)
+
+        def policy(rgb: np.ndarray, depth: np.ndarray, instruction: str) -> tuple:
+            pick, place = expert(rgb, depth, instruction)
+            return (tuple(np.asarray(pick, float) + rng.normal(0.0, sigma_px, 2)),
+                    tuple(np.asarray(place, float) + rng.normal(0.0, sigma_px, 2)))
+        return policy
+    return stateful(factory)
+
+
 def random_policy(seed: int = 0) -> Policy:
     """The floor: a pick and a place pixel drawn uniformly from the cloth's pixels."""
     rng = np.random.default_rng(seed)
@@ -71,53 +100,70 @@ def random_policy(seed: int = 0) -> Policy:
 
 
 def run_episode(policy_factory, task: str, condition: str, seed: int, rng: np.random.Generator,
-                size: int = IMAGE_SIZE) -> dict:
-    """One episode of the protocol: the expert's run, the policy's run, per-step comparisons."""
-    t = check_task(task)
-    start = make_garment(t.garment, seed)
+                size: int = IMAGE_SIZE, garment: str | None = None) -> dict:
+    """One episode of the protocol: the expert's run, the policy's run, a comparison after every
+    step (each step's "by" says who executed it). task: one of TASK_NAMES, or "open" with `garment`
+    for an open plan drawn with `rng` (condition "open")."""
+    if condition == "open":
+        steps = open_plan(check_kind(garment), seed, rng)
+    else:
+        t = check_task(task)
+        garment, steps = t.garment, t.steps
+    start = make_garment(garment, seed)
     expert = copy_cloth(start)
     mine = copy_cloth(start)
     policy = policy_factory(lambda: mine)
-    steps = []
-    for i, sub in enumerate(t.steps):
+    records = []
+    for i, sub in enumerate(steps):
         pick, place = oracle_action(expert, sub)
         pick_place(expert, pick, place)
-        by_policy = sub.unseen if condition == "UT" else not sub.unseen
+        by_policy = condition == "open" or (sub.unseen if condition == "UT" else not sub.unseen)
+        rec = {"step": i, "by": "policy" if by_policy else "expert"}
         if by_policy:
-            wording = "unseen" if condition == "UI" else "seen"
-            text = L.instruction(sub.pick, sub.place, t.garment, wording, rng)
+            text = (L.instruction(sub.pick, sub.place, garment) if condition == "open" else
+                    L.instruction(sub.pick, sub.place, garment, "unseen" if condition == "UI" else "seen", rng))
             rgb, depth = render(mine, size)
             pick_px, place_px = policy(rgb, depth, text)
             pick_place(mine, pixels_to_table(pick_px, depth), pixels_to_table(place_px, depth))
-            d = mpd(mine.pos, expert.pos)
-            iou = mask_iou(cloth_mask(mine, size), cloth_mask(expert, size))
-            steps.append({"step": i, "instruction": text, "mpd": d, "iou": iou,
-                          "success": d < SUCCESS_MPD_M})
+            rec["instruction"] = text
         else:  # the expert acts on the policy's own state
             p, q = oracle_action(mine, sub)
             pick_place(mine, p, q)
+        d = mpd(mine.pos, expert.pos)
+        rec.update(mpd=d, iou=mask_iou(cloth_mask(mine, size), cloth_mask(expert, size)),
+                   success=d < SUCCESS_MPD_M)
+        records.append(rec)
     final = mpd(mine.pos, expert.pos)
-    return {"task": task, "condition": condition, "seed": seed, "steps": steps,
+    return {"task": task, "garment": garment, "condition": condition, "seed": seed,
+            "plan": [[sub.pick, sub.place] for sub in steps],
+            "steps": [r for r in records if r["by"] == "policy"], "all_steps": records,
             "final_mpd": final, "episode_success": final < SUCCESS_MPD_M}
 
 
 def summarise(episodes: list[dict]) -> dict:
-    """Per-task cells {"sr", "mpd", "miou", "episode_sr"} (percent, metres, percent, percent)."""
+    """A cell {"sr", "mpd", "miou", "episode_sr", "sr_paper"} (percent, metres, percent, percent,
+    percent): sr, mpd and miou over the steps the policy executed (our strict count), episode_sr
+    over the final states, sr_paper over every step, the expert's too (the paper's count)."""
     steps = [s for e in episodes for s in e["steps"]]
+    every = [s for e in episodes for s in e["all_steps"]]
     if not steps:
-        return {"sr": float("nan"), "mpd": float("nan"), "miou": float("nan"), "episode_sr": float("nan")}
+        nan = float("nan")
+        return {"sr": nan, "mpd": nan, "miou": nan, "episode_sr": nan, "sr_paper": nan}
     return {"sr": 100.0 * float(np.mean([s["success"] for s in steps])),
             "mpd": float(np.mean([s["mpd"] for s in steps])),
             "miou": 100.0 * float(np.mean([s["iou"] for s in steps])),
-            "episode_sr": 100.0 * float(np.mean([e["episode_success"] for e in episodes]))}
+            "episode_sr": 100.0 * float(np.mean([e["episode_success"] for e in episodes])),
+            "sr_paper": 100.0 * float(np.mean([s["success"] for s in every]))}
 
 
-def evaluate(policy, episodes: int = 10, seed: int = 0, conditions: tuple = CONDITIONS,
+def evaluate(policy, episodes: int = 10, seed: int = 0, conditions: tuple = BENCHMARK_CONDITIONS,
              tasks: tuple | None = None, progress: bool = False, return_episodes: bool = False) -> dict:
-    """Score a policy: {"SI": {"DSF": cell, ..., "avg": cell}, "UI": ..., "UT": ...}.
+    """Score a policy: {"SI": {"DSF": cell, ..., "avg": cell}, "UI": ..., "UT": ..., "open":
+    {"towel": cell, "tshirt": cell, "trousers": cell, "avg": cell}} for the conditions asked
+    (cells: summarise; `tasks` selects the rows of SI / UI / UT).
 
     policy: a plain function (rgb, depth, instruction) -> (pick, place) pixels, or a factory
-    taking a state getter (oracle_policy). Episode k of task T uses garment seed
+    taking a state getter (oracle_policy). Episode k of a row uses garment seed
     EVAL_SEED_BASE + 1000 * seed + k (test seeds, disjoint from all training seeds).
     """
     tasks = TASK_NAMES if tasks is None else tuple(check_task(t).name for t in tasks)
@@ -135,23 +181,26 @@ def evaluate(policy, episodes: int = 10, seed: int = 0, conditions: tuple = COND
     factory = policy if getattr(policy, "needs_state", False) else (lambda get_state: policy)
     table: dict = {}
     all_eps = []
-    total = len(conditions) * len(tasks) * episodes
+    total = sum(len(GARMENT_KINDS if c == "open" else tasks) for c in conditions) * episodes
     bar = None
     if progress:
         from tqdm import tqdm
         bar = tqdm(total=total, desc="episodes", unit="ep")
     for c in conditions:
         table[c] = {}
-        for task in tasks:
-            rng = np.random.default_rng([seed, CONDITIONS.index(c), TASK_NAMES.index(task)])
+        rows = GARMENT_KINDS if c == "open" else tasks
+        for row in rows:
+            index = (GARMENT_KINDS if c == "open" else TASK_NAMES).index(row)
+            rng = np.random.default_rng([seed, CONDITIONS.index(c), index])
             eps = []
             for k in range(episodes):
-                eps.append(run_episode(factory, task, c, EVAL_SEED_BASE + 1000 * seed + k, rng))
+                task, garment = ("open", row) if c == "open" else (row, None)
+                eps.append(run_episode(factory, task, c, EVAL_SEED_BASE + 1000 * seed + k, rng, garment=garment))
                 if bar is not None:
                     bar.update(1)
-            table[c][task] = summarise(eps)
+            table[c][row] = summarise(eps)
             all_eps.extend(eps)
-        cells = [table[c][t] for t in tasks]
+        cells = [table[c][r] for r in rows]
         table[c]["avg"] = {k: float(np.mean([cell[k] for cell in cells])) for k in cells[0]}
     if bar is not None:
         bar.close()
@@ -167,17 +216,22 @@ def stateful(factory: Callable) -> Callable:
 
 
 def markdown(table: dict) -> str:
-    """The paper's table I layout: rows SI / UI / UT, per task SR, MPD (mm) and MIoU."""
-    tasks = [t for t in next(iter(table.values())) if t != "avg"]
-    head = "| Condition | " + " | ".join(f"{t} SR | {t} MPD (mm) | {t} MIoU" for t in tasks)
-    head += " | Avg SR | Avg episode SR |"
-    sep = "|" + "---|" * (1 + 3 * len(tasks) + 2)
-    rows = [head, sep]
-    for c, cells in table.items():
-        parts = [f"{cells[t]['sr']:.1f} | {1000 * cells[t]['mpd']:.1f} | {cells[t]['miou']:.1f}"
-                 for t in tasks]
-        rows.append(f"| {c} | " + " | ".join(parts)
-                    + f" | {cells['avg']['sr']:.1f} | {cells['avg']['episode_sr']:.1f} |")
-    return "\n".join(rows)
+    """The paper's table I layout: rows SI / UI / UT, per task SR, MPD (mm) and MIoU, the averages
+    in our count and in the paper's; an open split gets a table of its own (rows: garments)."""
+    out = []
+    for kind in ([c for c in table if c != "open"], [c for c in table if c == "open"]):
+        if not kind:
+            continue
+        cols = [t for t in table[kind[0]] if t != "avg"]
+        head = "| Condition | " + " | ".join(f"{t} SR | {t} MPD (mm) | {t} MIoU" for t in cols)
+        head += " | Avg SR | Avg episode SR | Avg SR (paper's count) |"
+        rows = [head, "|" + "---|" * (1 + 3 * len(cols) + 3)]
+        for c in kind:
+            cells = table[c]
+            parts = [f"{cells[t]['sr']:.1f} | {1000 * cells[t]['mpd']:.1f} | {cells[t]['miou']:.1f}" for t in cols]
+            rows.append(f"| {c} | " + " | ".join(parts) + f" | {cells['avg']['sr']:.1f} | "
+                        f"{cells['avg']['episode_sr']:.1f} | {cells['avg']['sr_paper']:.1f} |")
+        out.append("\n".join(rows))
+    return "\n\n".join(out)
 
 

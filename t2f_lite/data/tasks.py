@@ -18,7 +18,11 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from t2f_lite.sim.cloth import Cloth, copy_cloth, keypoint_xy, make_garment, pick_place
+from t2f_lite.sim.cloth import Cloth, action_mode, copy_cloth, is_covered, keypoint_xy, make_garment, pick_place
+from t2f_lite.sim.garments import check_kind, keypoint_names
+
+MAX_OPEN_STEPS = 4          # an open plan has 1 .. MAX_OPEN_STEPS sub-tasks
+OPEN_TRIES = 24             # candidate pick/place pairs tried for each step before the plan ends
 
 
 @dataclass(frozen=True)
@@ -121,6 +125,40 @@ def run_oracle(task: str | Task, cloth: Cloth | None = None, seed: int = 0,
         pick_place(state, pick, place)
         states.append(copy_cloth(state))
     return states
+
+
+def open_plan(garment: str, seed: int, rng: np.random.Generator,
+              max_steps: int = MAX_OPEN_STEPS) -> tuple[SubTask, ...]:
+    """An open plan: 1 .. max_steps sub-tasks over the garment's named parts that no task need hold,
+    the kind of plan the planner writes for an open command ("fold the left sleeve in, then ...").
+
+    Each step is a random pair of two different named parts (keypoint_names) that is valid on the
+    state the earlier steps left: the part to grasp is in sight (no fold covers it: a gripper cannot
+    grasp what the camera cannot see; cloth.is_covered) and the expert's pull folds (pick_place's mode
+    "fold"; one the simulator turns into a drag is redrawn). Up to OPEN_TRIES pairs are drawn per
+    step; the plan ends early if none is valid. The garment starts from make_garment(garment, seed);
+    the plan is deterministic in (garment, seed, rng's state).
+    """
+    check_kind(garment)
+    names = keypoint_names(garment)
+    cloth = make_garment(garment, seed)
+    steps: list[SubTask] = []
+    for _ in range(int(rng.integers(1, max_steps + 1))):
+        for _ in range(OPEN_TRIES):
+            i, j = rng.choice(len(names), size=2, replace=False)
+            sub = SubTask(names[i], names[j])
+            if is_covered(cloth, cloth.keypoints[sub.pick]):
+                continue
+            action = oracle_action(cloth, sub)
+            if action_mode(cloth, *action) == "fold":
+                pick_place(cloth, *action)
+                steps.append(sub)
+                break
+        else:
+            break
+    if not steps:
+        raise RuntimeError(f"no valid pair of named parts of the {garment} (seed {seed}): none in sight folds")
+    return tuple(steps)
 
 
 def task_points(seed: int = 0) -> tuple[np.ndarray, np.ndarray]:

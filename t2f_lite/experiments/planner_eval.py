@@ -140,15 +140,13 @@ def _pairs(commands: Sequence) -> list[tuple[str, str]]:
     return out
 
 
-def read_commands(path: str | Path) -> list[tuple[str, str]]:
-    """(task, command) pairs of a JSON-lines file of {"command": ..., "task": "DSF"} objects.
-
-    Blank lines are skipped; a bad line raises ValueError naming the file and the line number.
-    """
+def json_lines(path: str | Path, what: str, expected: str = ""):
+    """(where, object) of each non-blank line of a JSON-lines file; where = "<path>, line <n>". A
+    missing file or a line that is not JSON raises ValueError naming `what`, the file and the line
+    (`expected` is added to the message)."""
     path = Path(path)
     if not path.is_file():
-        raise ValueError(f"commands file not found: {path}")
-    pairs = []
+        raise ValueError(f"{what} file not found: {path}")
     for n, line in enumerate(path.read_text(encoding="utf-8").splitlines(), 1):
         if not line.strip():
             continue
@@ -156,8 +154,17 @@ def read_commands(path: str | Path) -> list[tuple[str, str]]:
         try:
             obj = json.loads(line)
         except ValueError as exc:
-            raise ValueError(f"{where}: not JSON ({exc.msg}); expected "
-                             '{"command": "...", "task": "DSF"}') from None
+            raise ValueError(f"{where}: not JSON ({exc.msg}){expected}") from None
+        yield where, obj
+
+
+def read_commands(path: str | Path) -> list[tuple[str, str]]:
+    """(task, command) pairs of a JSON-lines file of {"command": ..., "task": "DSF"} objects.
+
+    Blank lines are skipped; a bad line raises ValueError naming the file and the line number.
+    """
+    pairs = []
+    for where, obj in json_lines(path, "commands", '; expected {"command": "...", "task": "DSF"}'):
         if not isinstance(obj, dict):
             raise ValueError(f"{where}: expected a JSON object {{\"command\": ..., \"task\": ...}}, got "
                              f"{type(obj).__name__}")
@@ -216,18 +223,8 @@ def read_open_commands(path: str | Path = OPEN_COMMANDS) -> list[dict]:
     OPEN_KINDS, "plan": [[pick, place], ...] (the intended plan) or null (refuse it), optional
     "equivalent": other plans with the same final state, "why", "note", "task"}. Raises ValueError
     naming the file and line of the first bad entry."""
-    path = Path(path)
-    if not path.is_file():
-        raise ValueError(f"open commands file not found: {path}")
     rows = []
-    for n, line in enumerate(path.read_text(encoding="utf-8").splitlines(), 1):
-        if not line.strip():
-            continue
-        where = f"{path}, line {n}"
-        try:
-            row = json.loads(line)
-        except ValueError as exc:
-            raise ValueError(f"{where}: not JSON ({exc.msg})") from None
+    for where, row in json_lines(path, "open commands"):
         if not isinstance(row, dict) or not isinstance(row.get("command"), str) or not row["command"].strip():
             raise ValueError(f"{where}: expected an object with a non-empty \"command\"")
         if row.get("kind") not in OPEN_KINDS:

@@ -5,8 +5,12 @@ addition); `predict` is the policy the evaluation protocol calls.
 
 A checkpoint (save_model / load_model) is a plain dict loadable with torch.load(weights_only=True):
 {"format": FORMAT, "config": {...}, "state_dict": {...}, "meta": {...}}; the config is enough to
-rebuild the network (build_model), so a checkpoint stands alone. The shipped one is
-t2f_lite/assets/perception.pt (how it was made: assets/perception.json).
+rebuild the network (build_model), so a checkpoint stands alone. Two ship in t2f_lite/assets/, each
+with its model card (<name>.json: how it was made, the commands, its figures):
+- "benchmark": trained without the unseen-task combinations and the unseen wording; every SI / UI /
+  UT figure comes from it (`evaluate` uses it by default);
+- "full": the product, trained on every sub-task the planner can write (the unseen-task
+  combinations and open pairs of named parts included); the default of `run`, `demo` and `predict`.
 """
 from __future__ import annotations
 
@@ -28,14 +32,16 @@ from t2f_lite.perception.peft import inject_adapters, trainable_parameters
 from t2f_lite.sim.camera import CAMERA_HEIGHT_M
 
 FORMAT = "t2f_lite.perception/1"
-SHIPPED = Path(__file__).resolve().parents[1] / "assets" / "perception.pt"
+ASSETS = Path(__file__).resolve().parents[1] / "assets"
+CHECKPOINTS = {"benchmark": ASSETS / "benchmark.pt", "full": ASSETS / "full.pt"}
+DEFAULT_CHECKPOINT = "full"        # what run, demo and predict use; evaluate uses "benchmark"
 DEFAULT_CONFIG = {"encoder": EncoderConfig().to_dict(), "peft": "dora", "r": 4, "alpha": 8.0,
                   "fusion": "cross", "d_h": 16, "channels": 16, "context": 5, "grounding": True,
                   "gate": False, "grounding_loss": 1.0, "grounding_parts": 0, "prior": 0.0,
-                  "mirror_detail": False, "occluders": 0.0}
+                  "mirror_detail": False, "occluders": 0.0, "augment": 0.0}
 # what a checkpoint that has no such config key was trained with (load_model, train.init_config)
 LEGACY_DEFAULTS = {"context": 0, "grounding": False, "grounding_parts": 0, "prior": 0.0,
-                   "mirror_detail": False, "occluders": 0.0}
+                   "mirror_detail": False, "occluders": 0.0, "augment": 0.0}
 PRIOR_FLOOR = 1e-4          # log G is clamped at log(1e-4): the prior can lower a logit by <= 9.2 * prior
 
 
@@ -159,12 +165,31 @@ def save_model(model: PerceptionModel, path: str | os.PathLike, meta: dict | Non
                              "meta": meta or {}, **(extra or {})})
 
 
-def load_model(path: str | os.PathLike | None = None) -> PerceptionModel:
-    """Load a checkpoint (default: the shipped t2f_lite/assets/perception.pt) with weights_only=True.
+def checkpoint_path(checkpoint: str | os.PathLike | None = None) -> Path:
+    """The file of a checkpoint: "benchmark" or "full" (the shipped ones, CHECKPOINTS), None for
+    DEFAULT_CHECKPOINT, or a path. FileNotFoundError names what is missing and what is allowed."""
+    if checkpoint is None:
+        checkpoint = DEFAULT_CHECKPOINT
+    if isinstance(checkpoint, str) and checkpoint in CHECKPOINTS:
+        path = CHECKPOINTS[checkpoint]
+        if not path.is_file():
+            raise FileNotFoundError(f"the shipped {checkpoint} checkpoint {path} is missing (it ships with "
+                                    "the package; its model card beside it says how to make it)")
+        return path
+    path = Path(checkpoint)
+    if not path.is_file():
+        raise FileNotFoundError(f"no perception checkpoint at {path}; give a path or one of "
+                                f"{', '.join(CHECKPOINTS)}")
+    return path
+
+
+def load_model(checkpoint: str | os.PathLike | None = None) -> PerceptionModel:
+    """Load a checkpoint ("benchmark", "full", a path, or None for DEFAULT_CHECKPOINT) with
+    weights_only=True.
 
     A missing file raises FileNotFoundError; a damaged one or one that is not a perception
     checkpoint raises ValueError naming the file."""
-    path = SHIPPED if path is None else Path(path)
+    path = checkpoint_path(checkpoint)
     ckpt = load_torch(path)
     if not isinstance(ckpt, dict) or ckpt.get("format") != FORMAT:
         raise ValueError(f"{path} is not a t2f_lite perception checkpoint (expected format {FORMAT!r})")
@@ -190,7 +215,19 @@ def load_model(path: str | os.PathLike | None = None) -> PerceptionModel:
         raise ValueError(f"checkpoint {path} is damaged: non-finite weights in {', '.join(bad[:3])}"
                          + (f" and {len(bad) - 3} more" if len(bad) > 3 else ""))
     model.meta = ckpt.get("meta", {})
+    model.path = path
     return model.eval()
+
+
+_CACHE: dict = {}
+
+
+def cached_model(checkpoint: str | os.PathLike | None = None) -> PerceptionModel:
+    """load_model(checkpoint) once per process and checkpoint file (run, demo and predict share it)."""
+    key = str(checkpoint_path(checkpoint).resolve())
+    if key not in _CACHE:
+        _CACHE[key] = load_model(checkpoint)
+    return _CACHE[key]
 
 
 def _check_inputs(model: PerceptionModel, rgb, depth, instruction) -> None:
@@ -211,14 +248,19 @@ def _check_inputs(model: PerceptionModel, rgb, depth, instruction) -> None:
 
 
 @torch.no_grad()
-def predict(model: PerceptionModel, rgb: np.ndarray, depth: np.ndarray, instruction: str) -> dict:
+def predict(model: PerceptionModel | str | os.PathLike | None, rgb: np.ndarray, depth: np.ndarray,
+            instruction: str) -> dict:
     """The perception module on one observation (section III-C, eqs. 1-12).
 
-    rgb (H, W, 3) uint8, depth (H, W) float metres, instruction "Grasp the ... and place it ...".
+    model: a PerceptionModel, or a checkpoint for cached_model ("benchmark", "full", a path, or None
+    for the default, the full checkpoint). rgb (H, W, 3) uint8, depth (H, W) float metres,
+    instruction "Grasp the ... and place it ...".
     Returns {"pick": (u, v), "place": (u, v)} float pixels (u = column, v = row; the argmax of eqs.
     11-12 refined to sub-pixel precision, decoder.action_pixel) and
     {"heat_pick", "heat_place"}: the sigmoid heatmaps (H, W) float32 numpy arrays.
     """
+    if not isinstance(model, PerceptionModel):
+        model = cached_model(model)
     _check_inputs(model, rgb, depth, instruction)
     model.eval()
     x = batch_rgbd(rgb[None], depth[None])
@@ -231,9 +273,10 @@ def predict(model: PerceptionModel, rgb: np.ndarray, depth: np.ndarray, instruct
             "heat_pick": hp[0].numpy(), "heat_place": hq[0].numpy()}
 
 
-def model_policy(model: PerceptionModel | None = None) -> Callable:
-    """The protocol's policy: (rgb, depth, instruction) -> (pick (u, v), place (u, v)) pixels."""
-    model = load_model() if model is None else model
+def model_policy(model: PerceptionModel | str | os.PathLike | None = None) -> Callable:
+    """The protocol's policy: (rgb, depth, instruction) -> (pick (u, v), place (u, v)) pixels.
+    model: a PerceptionModel or a checkpoint for load_model (None: the default, full)."""
+    model = model if isinstance(model, PerceptionModel) else load_model(model)
 
     def policy(rgb: np.ndarray, depth: np.ndarray, instruction: str):
         out = predict(model, rgb, depth, instruction)

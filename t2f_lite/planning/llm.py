@@ -164,14 +164,14 @@ def http_backend(base_url: str | None = None, model: str | None = None,
         headers = {"Content-Type": "application/json", "Accept": "application/json"}
         if key:
             headers["Authorization"] = f"Bearer {key}"
-        problem = ""
+        problem, retry_after = "", 0.0          # retry_after: the server's Retry-After of the last failure
         for attempt in range(retries + 1):
             if attempt:
-                wait = min(backoff_s * 2 ** (attempt - 1), 30.0) if not retry_after else retry_after
+                wait = retry_after or min(backoff_s * 2 ** (attempt - 1), 30.0)
                 log.warning("LLM request to %s failed (%s); retry %d/%d in %.2f s",
                             url, problem, attempt, retries, wait)
                 time.sleep(wait)
-            retry_after = 0.0
+                retry_after = 0.0
             request = urllib.request.Request(url, data=body, headers=headers, method="POST")
             deadline = time.monotonic() + timeout_s
             try:

@@ -23,10 +23,23 @@ from typing import Callable, Sequence
 
 from t2f_lite.data import language
 from t2f_lite.planning.grammar import detect_garment
-from t2f_lite.planning.prompt import (COT, MAX_COMMAND_CHARS, MAX_SUBTASKS, OUTPUT_FORMAT, PRIMITIVES,  # noqa: F401
-                                      REASONING, REFUSAL_PREFIX, ROLE, Messages, build_prompt,
-                                      check_command, describe_scene, format_answer, garment_parts,
-                                      task_subtasks)
+from t2f_lite.planning.prompt import (  # noqa: F401
+    COT,
+    MAX_COMMAND_CHARS,
+    MAX_SUBTASKS,
+    OUTPUT_FORMAT,
+    PRIMITIVES,
+    REASONING,
+    REFUSAL_PREFIX,
+    ROLE,
+    Messages,
+    build_prompt,
+    check_command,
+    describe_scene,
+    format_answer,
+    garment_parts,
+    task_subtasks,
+)
 from t2f_lite.planning.rules import rule_based
 from t2f_lite.sim.garments import GARMENT_KINDS, keypoint_names
 

@@ -373,22 +373,20 @@ def pick_place(cloth: Cloth, pick_xy, place_xy=None, *, path: np.ndarray | None 
         place = _check_xy(place_xy, "place point")
         if not (np.isfinite(height) and 0.0 <= height <= 0.5):
             raise ValueError(f"height must lie in [0, 0.5] m, got {height}")
-    idx, dist = grasp_particle(cloth, pick)
+    mode, idx, dist, flap = _plan_action(cloth, pick, place)
     out = {"grasped": False, "particle": None, "grasp_dist_m": dist, "mode": "miss", "n_flap": 0,
            "pick_xy": pick.tolist(), "place_xy": place.tolist()}
-    if dist > GRASP_RADIUS_M:
+    if mode == "miss":
         cloth.history.append(out)
         return out
     out.update(grasped=True, particle=idx)
-    start = cloth.pos[idx].copy()
     if path is None:
-        path = default_path(start, place, height=height)
-    if np.linalg.norm(place - start) < 1e-4:
+        path = default_path(cloth.pos[idx].copy(), place, height=height)
+    if flap is None:                        # the place point is the grasped particle: nothing moves
         out["mode"] = "drag"
         cloth.history.append(out)
         return out
-    flap = flap_particles(cloth, idx, place)
-    if _flap_too_large(cloth, idx, flap, place) or not _lands_on_table(cloth, idx, flap, place):
+    if mode == "drag":
         out.update(mode="drag", n_flap=0)
         _drag(cloth, idx, path)
     else:
@@ -399,6 +397,35 @@ def pick_place(cloth: Cloth, pick_xy, place_xy=None, *, path: np.ndarray | None 
     settle(cloth, settle_steps)
     cloth.history.append({k: v for k, v in out.items() if k != "frames"})
     return out
+
+
+def is_covered(cloth: Cloth, particle: int) -> bool:
+    """True when cloth of a higher layer lies within PINCH_RADIUS_M of the particle, so that the
+    camera above sees that layer there, not the particle (a part under a fold)."""
+    near = np.linalg.norm(cloth.pos - cloth.pos[particle], axis=1) <= PINCH_RADIUS_M
+    return bool((cloth.layer[near] > cloth.layer[particle]).any())
+
+
+def _plan_action(cloth: Cloth, pick: np.ndarray, place: np.ndarray
+                 ) -> tuple[str, int, float, np.ndarray | None]:
+    """What pick_place will do, decided before anything moves: (mode "miss" | "drag" | "fold", the
+    grasped particle, its distance from the pick point, the flap mask or None when the place point
+    is the grasped particle itself)."""
+    idx, dist = grasp_particle(cloth, pick)
+    if dist > GRASP_RADIUS_M:
+        return "miss", idx, dist, None
+    if np.linalg.norm(place - cloth.pos[idx]) < 1e-4:
+        return "drag", idx, dist, None
+    flap = flap_particles(cloth, idx, place)
+    if _flap_too_large(cloth, idx, flap, place) or not _lands_on_table(cloth, idx, flap, place):
+        return "drag", idx, dist, flap
+    return "fold", idx, dist, flap
+
+
+def action_mode(cloth: Cloth, pick_xy, place_xy) -> str:
+    """Whether pick_place(cloth, pick_xy, place_xy) would fold, drag or miss, without moving the
+    cloth (the hinge model's rules of the module docstring)."""
+    return _plan_action(cloth, _check_xy(pick_xy, "pick point"), _check_xy(place_xy, "place point"))[0]
 
 
 def _reflected(cloth: Cloth, idx: int, flap: np.ndarray, place: np.ndarray) -> np.ndarray:

@@ -10,11 +10,14 @@
         M_A(a_t)                          primitives.pick_place_trajectory: IK, grasp / move / place
                                           cloth.pick_place along the tool path (the simulator)
 
-`run` returns an Episode record; when the command is one of the known commands (language.COMMANDS),
-the oracle runs the task's plan from the same initial state and every step is scored as in the
-protocol (section IV-B): MPD and mask IoU against the oracle's state after that step, episode success
-= final MPD < SUCCESS_MPD_M. Unlike protocol.evaluate, every step here is the system's own (no step is
-handed to the expert): this is the end-to-end demo, not the benchmark table.
+`run` returns an Episode record. Every plan is scored against the expert: the expert executes the
+same sub-tasks from the same initial state, and every step is compared as in the protocol (section
+IV-B): MPD and mask IoU against the expert's state after that step, episode success = final MPD <
+SUCCESS_MPD_M. The plan is also matched to the five tasks (`task_of_plan`: a plan equal to a task's
+plan is that task, whatever the command's wording). Unlike protocol.evaluate, every step here is the
+system's own (no step is handed to the expert): this is the end-to-end demo, not the benchmark table.
+The perception module is the full checkpoint by default (model.DEFAULT_CHECKPOINT), which knows
+every sub-task the planner can write; `model="benchmark"` runs the held-out benchmark one.
 
 episode_files.write_episode writes the episode folder; the command line is
 `python -m t2f_lite demo "Fold the T-shirt"` (commands/demo.py).
@@ -24,15 +27,14 @@ from __future__ import annotations
 import os
 import time
 from dataclasses import dataclass, field
-from pathlib import Path
 from typing import Callable
 
 import numpy as np
 
 from t2f_lite.data import language
 from t2f_lite.data.protocol import oracle_policy, stateful
-from t2f_lite.data.tasks import TASKS, run_oracle
-from t2f_lite.perception.model import SHIPPED, load_model, predict
+from t2f_lite.data.tasks import TASKS, SubTask, Task, run_oracle
+from t2f_lite.perception.model import PerceptionModel, cached_model, predict
 from t2f_lite.planning import planner
 from t2f_lite.robot.pixel_to_3d import pixel_depth, pixel_to_base, pixel_to_world
 from t2f_lite.robot.primitives import pick_place_trajectory, tool_path_world
@@ -44,8 +46,10 @@ from t2f_lite.sim.metrics import SUCCESS_MPD_M, mask_iou, mpd
 from t2f_lite.sim.rendering import cloth_mask, render
 from t2f_lite.system import asr, segment
 
-# the five tasks' main commands (the first seen phrasing of each): what the demo benchmark runs
+# the five tasks' main commands (the first seen phrasing of each) and another phrasing of each (the
+# second): what the demo benchmark runs
 DEMO_COMMANDS = {task: v["seen"][0] for task, v in language.COMMANDS.items()}
+OTHER_COMMANDS = {task: v["seen"][1] for task, v in language.COMMANDS.items()}
 
 Predictor = Callable[[np.ndarray, np.ndarray, str], dict]
 
@@ -55,9 +59,10 @@ class Episode:
     """The record of one run of algorithm 1.
 
     input: the command text or WAV path given to run(); transcript: L_q; plan: [l_1, ..., l_n];
-    garment, seed; task: the known task the command names (or None); policy: what predicted the
-    actions; initial / final: cloth states; steps: one dict per sub-task (see run); metrics: the
-    comparison with the oracle (or None); timings: seconds per stage.
+    garment, seed; task: the task the plan is (task_of_plan), or None for an open plan; policy: what
+    predicted the actions; initial / final: cloth states; steps: one dict per sub-task (see run);
+    metrics: the comparison with the expert executing the same plan (score_against_oracle);
+    timings: seconds per stage.
     """
 
     input: str
@@ -77,26 +82,12 @@ class Episode:
 
     @property
     def success(self) -> bool | None:
-        """Episode success against the oracle (None when the command is not a known task)."""
+        """Episode success against the expert (None only before run() scored the episode)."""
         return None if self.metrics is None else bool(self.metrics["success"])
 
 
 # --------------------------------------------------------------------------------------------------
-# the perception module: the shipped model by default, or any policy
-
-_MODEL_CACHE: dict = {}
-
-
-def load_default_model(path: str | os.PathLike | None = None):
-    """model.load_model(path) once per process (the shipped checkpoint when path is None)."""
-    key = str(SHIPPED if path is None else Path(path).resolve())
-    if key not in _MODEL_CACHE:
-        if path is None and not SHIPPED.is_file():
-            raise FileNotFoundError(f"the shipped perception checkpoint {SHIPPED} is missing; train "
-                                    "one (python -m t2f_lite train) or pass policy='oracle'")
-        _MODEL_CACHE[key] = load_model(path)
-    return _MODEL_CACHE[key]
-
+# the perception module: the full checkpoint by default, or any policy
 
 def make_predictor(model=None, policy=None, get_state: Callable[[], Cloth] | None = None
                    ) -> tuple[Predictor, str]:
@@ -105,7 +96,7 @@ def make_predictor(model=None, policy=None, get_state: Callable[[], Cloth] | Non
     policy: 'oracle' (the expert reading the cloth state: a stand-in for checks), a protocol-style
     policy (rgb, depth, instruction) -> (pick, place), or a factory get_state -> policy marked with
     protocol.stateful. Policies give no heatmaps (None). Otherwise model: a PerceptionModel, a
-    checkpoint path, or None for the shipped checkpoint.
+    checkpoint ("full", "benchmark" or a path; model.cached_model), or None for the full one.
     """
     if policy is not None:
         if isinstance(policy, str):
@@ -126,8 +117,8 @@ def make_predictor(model=None, policy=None, get_state: Callable[[], Cloth] | Non
             return {"pick": tuple(map(float, pick)), "place": tuple(map(float, place)),
                     "heat_pick": None, "heat_place": None}
         return predictor, name
-    if model is None or isinstance(model, (str, os.PathLike)):
-        model = load_default_model(model)
+    if not isinstance(model, PerceptionModel):
+        model = cached_model(model)
 
     def predictor(rgb, depth, instruction):
         return predict(model, rgb, depth, instruction)
@@ -137,26 +128,23 @@ def make_predictor(model=None, policy=None, get_state: Callable[[], Cloth] | Non
 # --------------------------------------------------------------------------------------------------
 # algorithm 1
 
-def _task_of(command: str) -> str | None:
-    key = " ".join(language.words(command))
-    for task, phrasing in language.commands("all"):
-        if " ".join(language.words(phrasing)) == key:
-            return task
+def plan_steps(subtasks: list[str], garment: str | None = None) -> tuple[str, tuple[SubTask, ...]]:
+    """(garment, the expert's SubTasks) of a plan's canonical sub-task instructions
+    (planner.check_subtask: every sub-task names the garment, the same in all)."""
+    steps, kind = [], garment
+    for text in subtasks:
+        pick, place, kind = planner.check_subtask(text, kind)
+        steps.append(SubTask(pick, place))
+    return kind, tuple(steps)
+
+
+def task_of_plan(garment: str, steps: tuple[SubTask, ...]) -> str | None:
+    """The task whose plan the steps are (same garment, same pick and place parts in order), or None."""
+    pairs = [(s.pick, s.place) for s in steps]
+    for name, t in TASKS.items():
+        if t.garment == garment and pairs == [(s.pick, s.place) for s in t.steps]:
+            return name
     return None
-
-
-def _garment_for(transcript: str, subtasks: list[str], garment: str | None) -> str:
-    said = planner.detect_garment(transcript) or planner.detect_garment(subtasks[0])
-    if garment is None:
-        if said is None:
-            raise ValueError(f"the command {transcript!r} names no garment; pass garment= one of "
-                             f"{', '.join(GARMENT_KINDS)}")
-        return said
-    if garment not in GARMENT_KINDS:
-        raise ValueError(f"unknown garment {garment!r}; allowed: {', '.join(GARMENT_KINDS)}")
-    if said is not None and said != garment:
-        raise ValueError(f"the command folds a {said}, but garment={garment!r} was given")
-    return garment
 
 
 def run(command_or_audio: str | os.PathLike, *, seed: int = 0, garment: str | None = None,
@@ -165,9 +153,10 @@ def run(command_or_audio: str | os.PathLike, *, seed: int = 0, garment: str | No
     UR5 primitives, simulate) per sub-task -> Episode.
 
     command_or_audio: a command text (passed through unchanged) or a .wav path (transcribed by
-    asr.transcribe). seed: the garment's random initial pose. garment: override the garment the
-    command names. model / policy: the perception module (see make_predictor; default: the shipped
-    checkpoint). backend: the planner backend (default rule-based). size: the image side.
+    asr.transcribe). seed: the garment's random initial pose. garment: the garment on the table
+    (default: the one the plan names; a plan for another one is an error). model / policy: the
+    perception module (see make_predictor; default: the full checkpoint). backend: the planner
+    backend (default rule-based). size: the image side.
     robot: plan the UR5's joint trajectory through IK and let the cloth follow its tool path; False
     uses the simulator's own lift-and-place arc (no IK).
 
@@ -193,14 +182,16 @@ def run(command_or_audio: str | os.PathLike, *, seed: int = 0, garment: str | No
     scene = planner.describe_scene(garment) if garment in GARMENT_KINDS else None
     subtasks = planner.plan(transcript, scene=scene, backend=backend)
     timings["plan_s"] = time.perf_counter() - t
-    kind = _garment_for(transcript, subtasks, garment)
+    if garment is not None and garment not in GARMENT_KINDS:
+        raise ValueError(f"unknown garment {garment!r}; allowed: {', '.join(GARMENT_KINDS)}")
+    try:
+        kind, expert_steps = plan_steps(subtasks, garment)
+    except ValueError as exc:
+        raise ValueError(f"the plan for {transcript!r} does not fit the garment on the table: {exc}") from None
     cloth = make_garment(kind, int(seed))
     initial = copy_cloth(cloth)
     predictor, policy_name = make_predictor(model, policy, get_state=lambda: cloth)
-    task = _task_of(transcript)
-    if task is not None and (TASKS[task].garment != kind
-                             or subtasks != planner.task_subtasks(task)):
-        task = None  # a custom backend planned something else: no oracle to compare with
+    task = task_of_plan(kind, expert_steps)
     for k in ("perception_s", "robot_s", "sim_s"):
         timings[k] = 0.0
     steps = []
@@ -240,19 +231,19 @@ def run(command_or_audio: str | os.PathLike, *, seed: int = 0, garment: str | No
     ep = Episode(input=str(command_or_audio), transcript=transcript, plan=subtasks, garment=kind,
                  seed=int(seed), task=task, policy=policy_name, initial=initial, final=copy_cloth(cloth),
                  steps=steps, timings=timings, size=int(size))
-    if task is not None:
-        t = time.perf_counter()
-        ep.oracle_states, ep.metrics = score_against_oracle(ep)
-        timings["oracle_s"] = time.perf_counter() - t
+    t = time.perf_counter()
+    ep.oracle_states, ep.metrics = score_against_oracle(ep, expert_steps)
+    timings["oracle_s"] = time.perf_counter() - t
     timings["total_s"] = time.perf_counter() - t0
     return ep
 
 
-def score_against_oracle(ep: Episode) -> tuple[list, dict]:
-    """The protocol's metrics (section IV-B) of an episode of a known task: the oracle runs the task
-    from ep.initial; per step MPD (m) and mask IoU of the system's state vs the oracle's after that
-    step; episode success = final MPD < SUCCESS_MPD_M."""
-    states = run_oracle(ep.task, cloth=ep.initial)
+def score_against_oracle(ep: Episode, steps: tuple[SubTask, ...] | None = None) -> tuple[list, dict]:
+    """The protocol's metrics (section IV-B) of an episode: the expert executes the same sub-tasks
+    (`steps`, default: those of ep.plan) from ep.initial; per step MPD (m) and mask IoU of the
+    system's state vs the expert's after that step; episode success = final MPD < SUCCESS_MPD_M."""
+    steps = plan_steps(ep.plan, ep.garment)[1] if steps is None else steps
+    states = run_oracle(Task("plan", ep.garment, "the episode's plan", steps), cloth=ep.initial)
     per_step = []
     for i, step in enumerate(ep.steps):
         d = mpd(step["state"].pos, states[i + 1].pos)

@@ -7,7 +7,9 @@ is `python -m t2f_lite train` (commands/train.py); measured runs: docs/experimen
   part, garment) (language.instruction(..., "seen")): more seen phrasings per image, same tasks.
   Word dropout: each word other than "and" becomes [UNK] with probability 0.1, so the model learns
   to ground an instruction from the words it knows (unseen words are [UNK] at test time).
-  With the config's "occluders" p a training image gets a random flap (occluders.py).
+  With the config's "occluders" p a training image gets a random flap (occluders.py), with its
+  "augment" p a random rotation of up to 5 degrees and shift of up to 5 px, labels moved with it
+  (augment.py).
 - Loss: eq. 14 (losses.heatmap_loss) plus, for models with grounding maps, losses.grounding_loss
   times the config's "grounding_loss" weight (default 1): the BCE of the maps G_pick / G_place
   against the soft patch labels at the pick / place pixels, which keeps the maps grounded while the
@@ -39,7 +41,7 @@ import numpy as np
 import torch
 
 from t2f_lite.data import language as L
-from t2f_lite.data.dataset import check_train_split
+from t2f_lite.data.dataset import BENCHMARK_SPLITS, TRAIN_SPLITS, check_train_split
 from t2f_lite.io import load_torch
 from t2f_lite.perception.encoder import batch_rgbd, tokenize_batch
 from t2f_lite.perception.model import (
@@ -51,11 +53,13 @@ from t2f_lite.perception.model import (
     trainable_fraction,
 )
 from t2f_lite.sim.garments import GARMENT_KINDS, keypoint_names
+from t2f_lite.training.augment import augment_batch
 from t2f_lite.training.losses import gaussian_batch, grounding_loss, heatmap_loss, part_grounding_loss
 from t2f_lite.training.occluders import occlude_batch
 from t2f_lite.training.options import check_run_options, flushed_denormals, progress_bar
 
 UNK_PROB = 0.1
+KINDS = {"benchmark": BENCHMARK_SPLITS, "full": TRAIN_SPLITS}      # a checkpoint kind -> the splits it reads
 
 
 def batch_instructions(demos: dict, idx: np.ndarray, rng: np.random.Generator,
@@ -77,39 +81,43 @@ def word_dropout(ids: torch.Tensor, and_id: int, p: float, rng: np.random.Genera
 
 def make_batch(model, demos: dict, idx: np.ndarray, rng: np.random.Generator, unk_prob: float = UNK_PROB,
                resample: bool = True):
-    """(x (B, 4, H, W), ids (B, T), gt_pick (B, H, W), gt_place (B, H, W)) of demonstrations idx."""
+    """(x (B, 4, H, W), ids (B, T), gt_pick (B, H, W), gt_place (B, H, W), labels) of demonstrations
+    idx, with the config's image options (occluders, then the spatial augmentation); labels
+    {"pick", "place" (B, 2), "keypoints" (B, K, 2) or None}: the pixels as they are in the images."""
     rgb, depth = occlude_batch(demos["rgb"][idx], demos["depth"][idx], [demos["garment"][i] for i in idx],
                                demos["pick"][idx], float(model.config.get("occluders", 0.0)), rng)
+    rgb, depth, pick, place, keypoints = augment_batch(
+        rgb, depth, demos["pick"][idx], demos["place"][idx],
+        demos["keypoints"][idx] if "keypoints" in demos else None, float(model.config.get("augment", 0.0)), rng)
     x = batch_rgbd(rgb, depth)
     texts = batch_instructions(demos, idx, rng, resample)
     ids = word_dropout(tokenize_batch(texts, model.vocab, model.encoder.cfg.max_len), model.and_id,
                        unk_prob, rng)
     size = x.shape[-1]
-    return (x, ids, gaussian_batch(torch.from_numpy(demos["pick"][idx]), size),
-            gaussian_batch(torch.from_numpy(demos["place"][idx]), size))
-
-
-# ------------------------------------------------------------------------------------------------
-# the training loop
-# ------------------------------------------------------------------------------------------------
+    return (x, ids, gaussian_batch(torch.from_numpy(pick), size), gaussian_batch(torch.from_numpy(place), size),
+            {"pick": pick, "place": place, "keypoints": keypoints})
 
 
 @flushed_denormals()
 def run(demos: dict, out: str | os.PathLike, config: dict | None = None, backbone: dict | None = None,
         steps: int | None = None, minutes: float | None = None, seed: int = 0, batch: int = 16,
         lr: float = 1e-3, save_every: int = 200, progress: bool = True, threads: int = 2,
-        meta: dict | None = None, init: dict | None = None):
+        meta: dict | None = None, init: dict | None = None, kind: str = "benchmark"):
     """Train (or resume) a perception model on in-memory demonstrations; returns the model.
 
     config: DEFAULT_CONFIG overrides (peft, fusion, encoder sizes); backbone: a SigLIP-lite state dict
     (None: a random frozen encoder); init: a perception model state dict to start from (fine-tuning,
     init_config builds the matching config; a resumed run ignores it). Stops after `steps` or
-    `minutes`, whichever comes first."""
+    `minutes`, whichever comes first. kind: "benchmark" (the default: only the train split, no
+    unseen-task combination) or "full" (the train, full and open splits: every sub-task the planner
+    can write); recorded in the checkpoint's meta."""
     if steps is None and minutes is None:
         raise ValueError("give steps or minutes (or both: whichever ends first)")
     check_run_options(steps=steps, minutes=minutes, batch=batch, lr=lr, save_every=save_every,
                       threads=threads, seed=seed)
-    check_train_split(demos, "training")
+    if kind not in KINDS:
+        raise ValueError(f"kind must be one of {', '.join(KINDS)}, got {kind!r}")
+    check_train_split(demos, "training", KINDS[kind])
     torch.set_num_threads(threads)
     out = Path(out)
     model = build_model(config, backbone, seed)
@@ -140,7 +148,7 @@ def run(demos: dict, out: str | os.PathLike, config: dict | None = None, backbon
     t_pct = trainable_fraction(model)
 
     def save() -> None:
-        m = {**(meta or {}), "steps": step, "elapsed_s": round(time.perf_counter() - t0, 1),
+        m = {**(meta or {}), "kind": kind, "steps": step, "elapsed_s": round(time.perf_counter() - t0, 1),
              "n_demos": n, "seed": seed, "batch": batch, "lr": lr, "trainable_pct": t_pct}
         model.meta = m
         save_model(model, out, m, {"train_state": {"optimizer": opt.state_dict(), "step": step, "seed": seed,
@@ -168,13 +176,14 @@ def run(demos: dict, out: str | os.PathLike, config: dict | None = None, backbon
             g["lr"] = lr * min(1.0, (step + 1) / 50) * 0.5 * (1 + math.cos(math.pi * f))
         rng = np.random.default_rng([seed, step, 2])
         idx = np.sort(rng.choice(n, size=min(batch, n), replace=False))
-        x, ids, gp, gq = make_batch(model, demos, idx, rng)
+        x, ids, gp, gq, labels = make_batch(model, demos, idx, rng)
         lp, lq, ground = model(x, ids, return_grounding=True)
         loss = heatmap_loss(lp, lq, gp, gq)
         if ground is not None and g_weight > 0:
-            loss = loss + g_weight * grounding_loss(model, ground, demos["pick"][idx], demos["place"][idx])
+            loss = loss + g_weight * grounding_loss(model, ground, labels["pick"], labels["place"])
             if n_parts > 0:
-                loss = loss + g_weight * part_grounding_loss(model, ground["patches"], demos, idx, n_parts, rng)
+                loss = loss + g_weight * part_grounding_loss(model, ground["patches"], demos, idx, n_parts, rng,
+                                                             labels["keypoints"])
         opt.zero_grad(set_to_none=True)
         loss.backward()
         opt.step()
@@ -191,7 +200,7 @@ def run(demos: dict, out: str | os.PathLike, config: dict | None = None, backbon
 
 ARCH_KEYS = ("peft", "fusion", "grounding", "gate")     # what --init takes from its checkpoint
 # what a fine-tuning run sets (none of them changes a parameter's shape)
-TUNE_KEYS = ("grounding_loss", "grounding_parts", "prior", "mirror_detail", "occluders")
+TUNE_KEYS = ("grounding_loss", "grounding_parts", "prior", "mirror_detail", "occluders", "augment")
 
 
 def init_config(ckpt: dict, config: dict, path: str = "the init checkpoint") -> dict:

@@ -209,11 +209,31 @@ def add_camera(vis, depth: float = 0.25) -> None:
                                             g.LineBasicMaterial(color=0x222222)))
 
 
+# the viewer's opening view: from the front right, above the table, onto the cloth and the arm.
+# meshcat 0.3.2's orbit controls always look at the world origin (the table centre), so the view is
+# set by where the camera stands.
+VIEW_FROM_WORLD = (0.85, -1.12, 0.95)
+
+
+def frame_view(vis, eye=VIEW_FROM_WORLD) -> None:
+    """Stand the viewer's camera at `eye` (world metres), looking at the table centre, so the page
+    opens on the arm and the cloth. The camera object sits in meshcat's y-up camera frame
+    (/Cameras/default/rotated): a world point (x, y, z) is (x, z, -y) there."""
+    eye = np.asarray(eye, dtype=np.float64)
+    if eye.shape != (3,) or not np.isfinite(eye).all():
+        raise ValueError(f"the camera needs a finite 3D point, got {eye.tolist()}")
+    if np.linalg.norm(eye) < 0.1:
+        raise ValueError(f"the camera must stand away from the table centre it looks at, got {eye.tolist()}")
+    vis["/Cameras/default/rotated/<object>"].set_property("position", [float(eye[0]), float(eye[2]), float(-eye[1])])
+
+
 def build_scene(q: np.ndarray | None = None, cloth_positions: np.ndarray | None = None,
                 cloth_faces: np.ndarray | None = None, cloth_heights: np.ndarray | None = None,
                 vis=None):
-    """A visualizer (started lazily unless given) with table, camera, UR5 at q and optional cloth."""
+    """A visualizer (started lazily unless given) with table, camera, UR5 at q, optional cloth, and
+    the view framed on the arm and the cloth (frame_view)."""
     vis = new_visualizer() if vis is None else vis
+    frame_view(vis)
     add_table(vis)
     add_camera(vis)
     add_robot(vis, q)
@@ -247,6 +267,8 @@ def animate(vis, q_traj: np.ndarray, cloth_states: list[np.ndarray] | None = Non
         keys = sorted(set(np.linspace(0, S - 1, min(S, max_cloth_keyframes)).round().astype(int)))
         for j, s in enumerate(keys):
             add_cloth(vis, cloth_states[s], cloth_faces, name=f"cloth_anim/k{j}")
+            # the page opens paused on frame 0: only the first key frame shows until it plays
+            vis["cloth_anim"][f"k{j}"].set_property("visible", j == 0)
     for f in range(len(idx)):
         with anim.at_frame(vis, f) as frame:
             for k, name in enumerate(ur5.LINK_NAMES):
