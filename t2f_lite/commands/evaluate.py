@@ -33,10 +33,10 @@ def make_policy(name: str, checkpoint: str | None = "benchmark", seed: int = 0, 
     policy loads `checkpoint` (benchmark | full | a path); the oracle may get Gaussian pixel noise."""
     if noise_px and name != "oracle":
         raise ValueError(f"--noise-px applies to the oracle policy only, not to {name!r}")
-    if name == "oracle" and noise_px:
-        return (noisy_oracle_policy(noise_px, seed),
-                f"policy: the expert with Gaussian pixel noise, sigma {noise_px} px per coordinate")
     if name == "oracle":
+        if noise_px:
+            return (noisy_oracle_policy(noise_px, seed),
+                    f"policy: the expert with Gaussian pixel noise, sigma {noise_px} px per coordinate")
         return stateful(oracle_policy), "policy: the expert (oracle)"
     if name == "random":
         return random_policy(seed), "policy: random pixels on the cloth"

@@ -185,8 +185,8 @@ def _episode_plan(condition: str, k: int, rng: np.random.Generator) -> tuple[str
         seed = int(rng.integers(0, TEST_SEED_BASE))
         return "open", garment, open_plan(garment, seed, rng), seed
     task = TASK_NAMES[k % len(TASK_NAMES)]
-    if condition in ("train", "full"):
-        plans = training_plans(task) if condition == "train" else [TASKS[task].steps, *TASKS[task].variants]
+    if condition in ("train", "full"):          # the same plans; _keep decides which steps are stored
+        plans = training_plans(task)
         steps = plans[int(rng.integers(len(plans)))]
         seed = int(rng.integers(0, TEST_SEED_BASE))
     else:

@@ -192,9 +192,9 @@ def evaluate(policy, episodes: int = 10, seed: int = 0, conditions: tuple = BENC
         for row in rows:
             index = (GARMENT_KINDS if c == "open" else TASK_NAMES).index(row)
             rng = np.random.default_rng([seed, CONDITIONS.index(c), index])
+            task, garment = ("open", row) if c == "open" else (row, None)
             eps = []
             for k in range(episodes):
-                task, garment = ("open", row) if c == "open" else (row, None)
                 eps.append(run_episode(factory, task, c, EVAL_SEED_BASE + 1000 * seed + k, rng, garment=garment))
                 if bar is not None:
                     bar.update(1)
