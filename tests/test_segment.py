@@ -9,7 +9,7 @@ from t2f_lite.data.tasks import TASKS, run_oracle
 from t2f_lite.sim.camera import CAMERA_HEIGHT_M, world_to_pixel
 from t2f_lite.sim.metrics import mask_iou
 from t2f_lite.sim.rendering import TABLE_RGB, cloth_mask, render
-from t2f_lite.system import segment as S
+from t2f_lite.perception import segment as S
 
 
 def _states():

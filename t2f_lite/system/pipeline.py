@@ -44,7 +44,8 @@ from t2f_lite.sim.cloth import Cloth, copy_cloth, make_garment, pick_place
 from t2f_lite.sim.garments import GARMENT_KINDS
 from t2f_lite.sim.metrics import SUCCESS_MPD_M, mask_iou, mpd
 from t2f_lite.sim.rendering import cloth_mask, render
-from t2f_lite.system import asr, segment
+from t2f_lite.perception import segment
+from t2f_lite.system import asr
 
 # the five tasks' main commands (the first seen phrasing of each) and another phrasing of each (the
 # second): what the demo benchmark runs
