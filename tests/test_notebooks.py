@@ -128,3 +128,64 @@ def test_runner_uses_this_interpreter_fast_mode_and_inline_png(kernel_env, tmp_p
     bad.cells = [nbformat.v4.new_code_cell("x = 1"), nbformat.v4.new_code_cell("raise ValueError('cell two broke')")]
     with pytest.raises(CellExecutionError, match="cell two broke"):
         run_notebook(bad, tmp_path, budget_s=120)
+
+
+# ---- the rendered copies (docs/notebooks/, made by `python -m t2f_lite render-notebooks`)
+RENDERED_DIR = NOTEBOOKS_DIR.parent / "docs" / "notebooks"
+RENDERED_MAX_BYTES = 15 * 1024 * 1024
+
+
+def _cells(nb: nbformat.NotebookNode) -> list[tuple[str, str]]:
+    return [(c.cell_type, c.source) for c in nb.cells if c.cell_type in ("code", "markdown")]
+
+
+@pytest.mark.parametrize("path", NOTEBOOKS, ids=[p.name for p in NOTEBOOKS])
+def test_rendered_copy_is_current(path):
+    """docs/notebooks/NAME.ipynb has the source's code and markdown cells, cell by cell, all executed."""
+    copy = RENDERED_DIR / path.name
+    render = f"python -m t2f_lite render-notebooks --only {path.stem}"
+    assert copy.is_file(), f"{path.name} has no rendered copy in docs/notebooks/; run `{render}`"
+    source, rendered = _cells(nbformat.read(path, as_version=4)), _cells(nbformat.read(copy, as_version=4))
+    for i, (s, r) in enumerate(zip(source, rendered)):
+        assert s == r, f"docs/notebooks/{path.name}, cell {i} ({s[0]}) differs from its source; run `{render}`"
+    assert len(source) == len(rendered), (f"docs/notebooks/{path.name} has {len(rendered)} cells, its source "
+                                          f"{len(source)}; run `{render}`")
+    unrun = [i for i, c in enumerate(nbformat.read(copy, as_version=4).cells)
+             if c.cell_type == "code" and c.source.strip() and c.execution_count is None]
+    assert not unrun, f"docs/notebooks/{path.name}: code cells {unrun} were not executed; run `{render}`"
+
+
+def test_rendered_copies_are_small_and_have_sources():
+    copies = sorted(RENDERED_DIR.glob("*.ipynb"))
+    orphans = sorted({p.name for p in copies} - {p.name for p in NOTEBOOKS})
+    assert not orphans, f"docs/notebooks/ holds copies of no notebook: {orphans}"
+    total = sum(p.stat().st_size for p in copies)
+    assert total <= RENDERED_MAX_BYTES, f"docs/notebooks/ holds {total / 1e6:.1f} MB, more than 15 MiB"
+
+
+def test_render_runs_full_mode_and_keeps_the_old_copy_on_failure(tmp_path):
+    """render-notebooks' kernel runs without T2F_FAST and writes outputs; a failing notebook writes nothing."""
+    from nbclient.exceptions import CellExecutionError
+
+    from t2f_lite.commands import render_notebooks as rn
+
+    src, out = tmp_path / "src", tmp_path / "out"
+    src.mkdir()
+    good = nbformat.v4.new_notebook()
+    good.cells = [nbformat.v4.new_code_cell("import os\nprint('fast' if os.environ.get('T2F_FAST') == '1' else 'full')")]
+    nbformat.write(good, src / "00_good.ipynb")
+    bad = nbformat.v4.new_notebook()
+    bad.cells = [nbformat.v4.new_code_cell("raise ValueError('broken')")]
+    nbformat.write(bad, src / "01_bad.ipynb")
+    (out / "01_bad.ipynb").parent.mkdir()
+    (out / "01_bad.ipynb").write_text("old copy")
+    assert [p.name for p in rn.notebook_paths(["01"], src)] == ["01_bad.ipynb"]
+    with pytest.raises(ValueError, match="is no notebook"):
+        rn.notebook_paths(["02"], src)
+    with rn.full_mode_kernel() as kernel:
+        rendered = nbformat.read(rn.render(src / "00_good.ipynb", out, kernel, timeout_s=120), as_version=4)
+        with pytest.raises(CellExecutionError, match="broken"):
+            rn.render(src / "01_bad.ipynb", out, kernel, timeout_s=120)
+    assert rendered.cells[0].outputs[0]["text"] == "full\n"
+    assert (out / "01_bad.ipynb").read_text() == "old copy"
+    assert sorted(p.name for p in out.iterdir()) == ["00_good.ipynb", "01_bad.ipynb"]   # no temp file left

@@ -25,6 +25,7 @@ COMMANDS = {
     "plan": ("plan", "decompose a high-level command into sub-tasks (--list: known commands)"),
     "eval-planner": ("eval_planner", "planning success per task, every plan verified in simulation"),
     "grade": ("grade", "grade an exercise: python -m t2f_lite grade exercises/ex01_fold_metrics"),
+    "render-notebooks": ("render_notebooks", "execute the notebooks in full mode into docs/notebooks/ (--only NAME ...)"),
     "bench": ("bench", "benchmarks: bench sim | dataset | model | robot | demo | pixels (one JSON line)"),
 }
 
@@ -32,7 +33,8 @@ COMMANDS = {
 def usage() -> str:
     """The command list of `python -m t2f_lite --help`."""
     lines = ["usage: python -m t2f_lite <command> [args]", "", "commands:"]
-    lines += [f"  {name:<13} {text}" for name, (_, text) in COMMANDS.items()]
+    width = max(map(len, COMMANDS)) + 1
+    lines += [f"  {name:<{width}} {text}" for name, (_, text) in COMMANDS.items()]
     return "\n".join(lines)
 
 
