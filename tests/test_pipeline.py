@@ -22,6 +22,7 @@ from t2f_lite.planning.planner import PlanError
 from t2f_lite.robot.ur5 import UnreachableError
 from t2f_lite.system import episode_files
 from t2f_lite.system import pipeline as P
+from video_play import assert_plays_in_chromium, decode
 
 GARMENT_COMMANDS = {"towel": "Fold the towel in half twice", "tshirt": "Fold the T-shirt",
                     "trousers": "Fold the trousers"}
@@ -68,7 +69,7 @@ def test_without_robot_the_simulator_arc_is_used():
 def test_write_episode_files_exist_and_are_not_empty(episodes, tmp_path):
     files = episode_files.write_episode(episodes["tshirt"], tmp_path / "ep")
     names = {p.split("/")[-1] for p in files.values()}
-    assert {"strip.png", "fold.mp4", "robot.html", "episode.json", "step_1.urscript"} <= names
+    assert {"strip.png", "fold.webm", "robot.html", "episode.json", "step_1.urscript"} <= names
     for p in files.values():
         assert (tmp_path / "ep" / p.split("/")[-1]).stat().st_size > 0
     rec = json.loads((tmp_path / "ep" / "episode.json").read_text())
@@ -76,6 +77,17 @@ def test_write_episode_files_exist_and_are_not_empty(episodes, tmp_path):
     assert len(rec["steps"]) == 3 and len(rec["steps"][0]["trajectory"]["q_rad"][0]) == 6
     assert "movej(" in (tmp_path / "ep" / "step_1.urscript").read_text()
     assert not list((tmp_path / "ep").glob(".*"))  # no temporary files left behind
+
+
+def test_episode_video_decodes_and_plays_in_chromium(episodes, tmp_path):
+    ep = episodes["towel"]
+    files = episode_files.write_episode(ep, tmp_path / "ep", html=False)
+    frames = episode_files.fold_frames(ep)
+    assert files["video"].endswith("fold.webm")
+    n, size = decode(files["video"])
+    assert (n, size) == (len(frames), frames[0].shape[:2])
+    res = assert_plays_in_chromium(files["video"], size)   # skipped where Chromium is absent
+    assert res["duration"] == pytest.approx(len(frames) / 12, abs=0.2)
 
 
 def test_unknown_command_is_a_plan_error():

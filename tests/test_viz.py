@@ -1,4 +1,4 @@
-"""t2f_lite.viz.images: OpenCV-only overlays, markers, tiles, plots, PNG/MP4 files and Jupyter display."""
+"""t2f_lite.viz.images: OpenCV-only overlays, markers, tiles, plots, PNG and WebM files, Jupyter display."""
 from __future__ import annotations
 
 import subprocess
@@ -9,6 +9,7 @@ import numpy as np
 import pytest
 
 from t2f_lite.viz import images
+from video_play import assert_plays_in_chromium, chromium_result, decode
 
 
 @pytest.fixture
@@ -142,22 +143,41 @@ def test_png_roundtrip_atomic_and_bgr_order(tmp_path, rgb):
     assert sorted(p.name for p in tmp_path.iterdir()) == ["a.png"]
 
 
-def test_mp4(tmp_path, rgb):
+def test_webm_decodes_back(tmp_path, rgb):
     frames = [np.roll(rgb, k, axis=1) for k in range(6)]
-    path = images.write_mp4(tmp_path / "v.mp4", frames, fps=5)
+    path = images.write_video(tmp_path / "v.webm", frames, fps=5)
     assert path.stat().st_size > 0
-    assert [p.name for p in tmp_path.iterdir()] == ["v.mp4"]
-    cap = cv2.VideoCapture(str(path))
-    n = 0
-    while cap.read()[0]:
-        n += 1
-    cap.release()
-    assert n == 6
+    assert [p.name for p in tmp_path.iterdir()] == ["v.webm"]
+    assert path.read_bytes()[:4] == b"\x1a\x45\xdf\xa3" and b"V_VP9" in path.read_bytes()  # WebM, VP9
+    assert decode(path) == (6, rgb.shape[:2])
     with pytest.raises(ValueError, match="at least one"):
-        images.write_mp4(tmp_path / "w.mp4", [])
+        images.write_video(tmp_path / "w.webm", [])
     with pytest.raises(ValueError, match="one size"):
-        images.write_mp4(tmp_path / "w.mp4", [rgb, rgb[:10]])
-    assert not (tmp_path / "w.mp4").exists()
+        images.write_video(tmp_path / "w.webm", [rgb, rgb[:10]])
+    with pytest.raises(ValueError, match=r"\.webm"):
+        images.write_video(tmp_path / "w.mp4", frames)
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["v.webm"]
+
+
+def test_webm_plays_in_chromium_and_mp4v_does_not(tmp_path, rgb):
+    frames = [np.roll(rgb, 4 * k, axis=1) for k in range(24)]
+    path = images.write_video(tmp_path / "v.webm", frames, fps=12)
+    res = assert_plays_in_chromium(path, rgb.shape[:2])
+    assert res["duration"] == pytest.approx(2.0, abs=0.1)
+    # the control: the old MPEG-4 part 2 file is refused (media error 4, source not supported)
+    h, w = rgb.shape[:2]
+    writer = cv2.VideoWriter(str(tmp_path / "old.mp4"), cv2.VideoWriter_fourcc(*"mp4v"), 12.0, (w, h))
+    for f in frames:
+        writer.write(f)
+    writer.release()
+    assert chromium_result(tmp_path / "old.mp4")["error"] == 4
+
+
+def test_show_video_outside_ipython_is_harmless(tmp_path, rgb):
+    path = images.write_video(tmp_path / "v.webm", [rgb, rgb], fps=2)
+    assert images.show_video(path) is None
+    with pytest.raises(ValueError, match="no video"):
+        images.show_video(tmp_path / "missing.webm")
 
 
 def test_show_outside_ipython_is_harmless(rgb):

@@ -1,1 +1,14 @@
-"""bench"""
+"""The benchmarks: each prints its measured figures as one JSON line (`python -m t2f_lite bench NAME`);
+the README's table of figures comes from them.
+
+Files:
+    sim.py      the cloth world (section IV-A): folds against the analytic reflection, speed, a fuzz
+    dataset.py  expert demonstrations per second on two workers, memory
+    model.py    perception inference time and size of both checkpoints, DoRA's trainable share (III-C)
+    pixels.py   median pixel error of a checkpoint and its grounding maps on SI and UT demonstrations
+    robot.py    FK / Jacobian accuracy, IK, pixel round trip, hand-eye, reachability (III-D, V-A)
+    demo.py     the main command end to end (algorithm 1) over seeds
+
+Entry points:
+    run(fast) in each module, called by `python -m t2f_lite bench sim|dataset|model|pixels|robot|demo`
+"""

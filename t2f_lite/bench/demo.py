@@ -4,7 +4,7 @@
 For each of the five tasks, its listed command (pipeline.DEMO_COMMANDS, the first seen phrasing)
 and one other phrasing (pipeline.OTHER_COMMANDS, the second), and seeds 0..9 (fast: 0..1; --seeds
 10-19 or --seeds 0,3,5 for others), run algorithm 1 end to end with the full checkpoint (or
---checkpoint) and write the episode folder (strip, MP4, meshcat HTML, URScript, JSON) to a temporary
+--checkpoint) and write the episode folder (strip, WebM video, meshcat HTML, URScript, JSON) to a temporary
 directory, as `python -m t2f_lite demo` does. Measured per run: elapsed_s (wall clock inside this
 process: run + write_episode); the checkpoint is loaded once per process and its loading time
 (load_s) is added to the first run's elapsed_s, as a fresh `demo` process would pay it. Interpreter

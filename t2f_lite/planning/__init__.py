@@ -1,1 +1,13 @@
-"""planning"""
+"""The task planning module M_T (paper section III-B, algorithm 1 line 2, table IV).
+
+Files:
+    planner.py  plan(command): prompt -> backend -> answer parsed and checked into sub-tasks
+    prompt.py   what a language model is told: scene, ICIL examples, the chain-of-thought answer format
+    rules.py    the offline backend: rules compose a command's folds and answer in the prompt's format
+    grammar.py  the words of a folding command: parts, directions, connectives (shared with the ASR)
+    llm.py      the backend for any OpenAI-compatible chat-completions server (llama.cpp, Ollama, vLLM)
+
+Entry points:
+    plan(command, scene=None, backend=None) -> sub-tasks, build_prompt(command, scene),
+    parse_plan(text, garment), rule_based (the offline backend), http_backend(base_url, model)
+"""

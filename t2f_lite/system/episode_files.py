@@ -1,6 +1,6 @@
 """The episode folder of a run of algorithm 1 (pipeline.run): the strip of observations, masks and
-heatmaps (PNG), the fold as a video (MP4), the UR5 folding in meshcat (robot.html), one URScript per
-sub-task and the JSON record. Every file is written atomically (temp name, then rename)."""
+heatmaps (PNG), the fold as a video (fold.webm: VP9 WebM, which browsers and JupyterLab play), the
+UR5 folding in meshcat (robot.html), one URScript per sub-task and the JSON record. Every file is written atomically (temp name, then rename)."""
 from __future__ import annotations
 
 import os
@@ -28,7 +28,7 @@ def _frame_cloth(cloth: Cloth, xyz: np.ndarray) -> Cloth:
 
 def fold_frames(ep: Episode, per_step: int = 24) -> list[np.ndarray]:
     """RGB frames (H, W, 3) of the whole fold: per step the observation, the flap swinging over
-    (pick_place's hinge frames, at most `per_step`), the state after; for the MP4."""
+    (pick_place's hinge frames, at most `per_step`), the state after; for the WebM video."""
     out = []
     before = ep.initial
     for i, step in enumerate(ep.steps):
@@ -98,13 +98,13 @@ def record(ep: Episode) -> dict:
 
 
 def write_episode(ep: Episode, out_dir: str | os.PathLike, html: bool = True) -> dict:
-    """Write the episode folder (every file atomically): strip.png, fold.mp4, robot.html (the UR5
+    """Write the episode folder (every file atomically): strip.png, fold.webm, robot.html (the UR5
     folding in meshcat; skipped with html=False), step_K.urscript per step, episode.json.
     Returns {name: path}."""
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
     files = {"strip": images.write_png(out / "strip.png", strip(ep)),
-             "video": images.write_mp4(out / "fold.mp4", fold_frames(ep), fps=12)}
+             "video": images.write_video(out / "fold.webm", fold_frames(ep), fps=12)}
     for i, s in enumerate(ep.steps):
         if s["trajectory"] is not None:
             files[f"urscript_{i + 1}"] = urscript.write_urscript(out / f"step_{i + 1}.urscript",

@@ -1,4 +1,5 @@
-"""Pictures with OpenCV only: heatmap overlays, pick/place markers, strips, PNG/MP4, Jupyter display.
+"""Pictures with OpenCV only: heatmap overlays, pick/place markers, strips, PNG and VP9 WebM files, Jupyter
+display.
 
 Used by every notebook to show the paper's figures in miniature (Fig. 3's heatmaps over the RGB
 observation, Fig. 4's step-by-step strips). matplotlib is never imported: plots are drawn with cv2 too.
@@ -10,8 +11,10 @@ from __future__ import annotations
 
 import math
 import os
+import sys
+from contextlib import contextmanager
 from pathlib import Path
-from typing import Sequence
+from typing import Iterator, Sequence
 
 import cv2
 import numpy as np
@@ -367,11 +370,41 @@ def write_png(path: str | os.PathLike, img: np.ndarray) -> Path:
     return Path(path)
 
 
-def write_mp4(path: str | os.PathLike, frames: Sequence[np.ndarray], fps: float = 10) -> Path:
-    """Write frames (each anything to_rgb accepts, all of one size) as an MP4 (fourcc mp4v), atomically."""
+VIDEO_FOURCC = "VP90"   # VP9 in a WebM file: what Chromium (and so JupyterLab's output) plays
+
+
+@contextmanager
+def _quiet_stderr() -> Iterator[None]:
+    """Silence the C-level stderr for a moment: OpenCV's FFMPEG backend prints that the tag 'VP90' is
+    "not supported" for WebM and then writes VP9 anyway (it picks the codec by the file's format), a
+    line a student should not have to read in every notebook output."""
+    try:
+        fd = sys.stderr.fileno()
+    except (AttributeError, OSError, ValueError):
+        yield
+        return
+    saved = os.dup(fd)
+    try:
+        with open(os.devnull, "wb") as null:
+            os.dup2(null.fileno(), fd)
+        yield
+    finally:
+        os.dup2(saved, fd)
+        os.close(saved)
+
+
+def write_video(path: str | os.PathLike, frames: Sequence[np.ndarray], fps: float = 10) -> Path:
+    """Write frames (each anything to_rgb accepts, all of one size) as a VP9 WebM video, atomically.
+
+    VP9 WebM (fourcc VP90) plays in Chromium, Firefox and JupyterLab's output (show_video); MPEG-4
+    part 2 (mp4v) does not play in Chromium, so the path must end in .webm. Returns the path.
+    """
+    path = Path(path)
+    if path.suffix.lower() != ".webm":
+        raise ValueError(f"write_video writes VP9 WebM, so the path must end in .webm, got {path.name!r}")
     frames = list(frames)
     if not frames:
-        raise ValueError("write_mp4 needs at least one frame")
+        raise ValueError("write_video needs at least one frame")
     if not (isinstance(fps, (int, float)) and math.isfinite(fps) and fps > 0):
         raise ValueError(f"fps must be a positive number, got {fps!r}")
     rgbs = [to_rgb(f) for f in frames]
@@ -380,19 +413,40 @@ def write_mp4(path: str | os.PathLike, frames: Sequence[np.ndarray], fps: float 
         if f.shape[:2] != (h, w):
             raise ValueError(f"all frames must have one size; frame 0 is {h}x{w}, frame {i} is "
                              f"{f.shape[0]}x{f.shape[1]}")
-    with atomic_path(path, suffix=".mp4") as tmp:
-        writer = cv2.VideoWriter(str(tmp), cv2.VideoWriter_fourcc(*"mp4v"), float(fps), (w, h))
+    with atomic_path(path, suffix=".webm") as tmp:
+        with _quiet_stderr():
+            writer = cv2.VideoWriter(str(tmp), cv2.VideoWriter_fourcc(*VIDEO_FOURCC), float(fps), (w, h))
         if not writer.isOpened():
-            raise RuntimeError("OpenCV cannot write MP4 video here (no mp4v encoder in this cv2 build); "
-                               "write the frames as PNGs with write_png instead")
+            raise RuntimeError("OpenCV cannot write VP9 WebM video here (this cv2 build has no FFMPEG "
+                               "VP9 encoder); write the frames as PNGs with write_png instead")
         try:
             for f in rgbs:
                 writer.write(cv2.cvtColor(f, cv2.COLOR_RGB2BGR))
         finally:
             writer.release()
         if not tmp.is_file() or tmp.stat().st_size == 0:
-            raise RuntimeError(f"OpenCV wrote an empty video for {path}; this cv2 build cannot encode mp4v")
-    return Path(path)
+            raise RuntimeError(f"OpenCV wrote an empty video for {path}; this cv2 build cannot encode VP9")
+    return path
+
+
+def show_video(path: str | os.PathLike, width: int | None = None) -> None:
+    """Display a WebM video (write_video's) inline in Jupyter, embedded in the output so that it plays
+    in a saved notebook too. Outside IPython it does nothing. Returns None."""
+    path = Path(path)
+    if not path.is_file():
+        raise ValueError(f"no video file at {path}")
+    if width is not None and (not isinstance(width, (int, np.integer)) or width < 1):
+        raise ValueError(f"width must be a positive integer number of pixels or None, got {width!r}")
+    try:
+        from IPython import get_ipython
+        from IPython.display import Video, display
+    except ImportError:
+        return None
+    if get_ipython() is None:
+        return None
+    display(Video(path.read_bytes(), embed=True, mimetype="video/webm", width=width,
+                  html_attributes="controls loop autoplay muted"))
+    return None
 
 
 def show(img_or_list: np.ndarray | Sequence[np.ndarray], width: int | None = None) -> None:
