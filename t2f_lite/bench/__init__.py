@@ -8,7 +8,8 @@ Files:
     pixels.py   median pixel error of a checkpoint and its grounding maps on SI and UT demonstrations
     robot.py    FK / Jacobian accuracy, IK, pixel round trip, hand-eye, reachability (III-D, V-A)
     demo.py     the main command end to end (algorithm 1) over seeds
+    asr.py      the recogniser on commands spoken by espeak-ng voices: heard, chosen, same plan (III-A)
 
 Entry points:
-    run(fast) in each module, called by `python -m t2f_lite bench sim|dataset|model|pixels|robot|demo`
+    run(fast) in each module, called by `python -m t2f_lite bench sim|dataset|model|pixels|robot|demo|asr`
 """

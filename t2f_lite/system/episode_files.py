@@ -1,6 +1,7 @@
 """The episode folder of a run of algorithm 1 (pipeline.run): the strip of observations, masks and
 heatmaps (PNG), the fold as a video (fold.webm: VP9 WebM, which browsers and JupyterLab play), the
-UR5 folding in meshcat (robot.html), one URScript per sub-task and the JSON record. Every file is written atomically (temp name, then rename)."""
+UR5 folding in meshcat (robot.html), one URScript per sub-task and the JSON record. Every file is
+written atomically (temp name, then rename)."""
 from __future__ import annotations
 
 import os
