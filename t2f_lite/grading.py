@@ -21,6 +21,17 @@ is compared with. (This is an isolation of the reference and of the comparison, 
 sandbox: the student's file runs with the user's rights.) A student file that does not import scores
 0, with the import error in the report.
 
+The references are the library's own functions, so a student could hand them back: `from
+t2f_lite.sim.metrics import mpd` as the whole answer, or `def mpd(a, b): return metrics.mpd(a, b)`.
+In the student's process, before the student's file is imported, every library function behind
+REFERENCE (the functions themselves, or those an adapter in checks.py calls) is replaced, in every
+loaded t2f_lite module, by a guard that calls it through for everyone except code in the student's
+file. A stub name bound to a library function (imported, aliased, wrapped by functools.partial or
+functools.wraps) and a call from the student's file to a guarded function both fail the check that
+reached them, with a message naming the function; the other checks are graded as usual. Library
+functions that are not references (an exercise's README names the helpers it allows) are called
+through untouched.
+
     python -m t2f_lite grade exercises/ex01_fold_metrics                 # the score table
     python -m t2f_lite grade exercises/ex01_fold_metrics --json          # one JSON object
     python -m t2f_lite grade exercises/ex01_fold_metrics --student my.py --timeout 5
@@ -40,6 +51,7 @@ import textwrap
 import traceback
 import types
 from dataclasses import dataclass
+from functools import partial
 from pathlib import Path
 from typing import Any, Callable
 
@@ -336,6 +348,131 @@ def reference_records(checks_path: str | os.PathLike, timeout_s: float = 300.0) 
 
 
 # --------------------------------------------------------------------------------------------------
+# the reference may not be handed back (in the student's process)
+
+
+class ReferenceUsed(BaseException):
+    """The student's code handed back or called the library's own reference. A BaseException, so that
+    the student's `except Exception` (or a check's Recorder.raises) cannot swallow it."""
+
+
+def _library_function(obj: Any) -> bool:
+    return (isinstance(obj, types.FunctionType) and isinstance(getattr(obj, "__module__", None), str)
+            and obj.__module__.startswith("t2f_lite") and not obj.__module__.startswith("t2f_lite.grading"))
+
+
+def reference_functions(reference: Any) -> list[types.FunctionType]:
+    """The library functions behind an exercise's REFERENCE: each entry that is one, and for an adapter
+    written in checks.py (a lambda, a small function), the t2f_lite functions its code names."""
+    found: dict[int, types.FunctionType] = {}
+    for entry in vars(reference).values():
+        if _library_function(entry):
+            found[id(entry)] = entry
+            continue
+        code, env = getattr(entry, "__code__", None), getattr(entry, "__globals__", {})
+        if code is None:
+            continue
+        for name in code.co_names:
+            obj = env.get(name)
+            if _library_function(obj):
+                found[id(obj)] = obj
+            elif isinstance(obj, types.ModuleType) and obj.__name__.startswith("t2f_lite"):
+                for attr in code.co_names:
+                    fn = getattr(obj, attr, None)
+                    if _library_function(fn):
+                        found[id(fn)] = fn
+    return list(found.values())
+
+
+def _label(fn: Any) -> str:
+    return f"{getattr(fn, '__module__', '?')}.{getattr(fn, '__qualname__', getattr(fn, '__name__', '?'))}"
+
+
+def _unwrap(obj: Any) -> Any:
+    """What a callable stands for: through functools.partial, bound methods and functools.wraps."""
+    for _ in range(20):
+        if isinstance(obj, partial):
+            obj = obj.func
+        elif isinstance(obj, types.MethodType):
+            obj = obj.__func__
+        elif getattr(obj, "__wrapped__", None) is not None:      # a guard has none
+            obj = obj.__wrapped__
+        else:
+            return obj
+    return obj
+
+
+def _guard(fn: types.FunctionType, student_files: set[str], used: list[str]) -> Callable:
+    """`fn` for every caller except code in the student's file, which gets ReferenceUsed."""
+    label = _label(fn)
+
+    def guard(*args: Any, **kwargs: Any) -> Any:
+        caller = sys._getframe(1).f_code
+        if caller.co_filename in student_files:
+            where = {"<module>": "your file, at import,", "<lambda>": "a lambda of your file"}.get(
+                caller.co_name, f"your {caller.co_name}")
+            message = (f"{where} calls {label}, the library's own reference: a wrapper around the "
+                       "reference is not an implementation (0 points for the checks that reach it)")
+            used.append(message)
+            raise ReferenceUsed(message)
+        return fn(*args, **kwargs)
+
+    guard.__name__, guard.__qualname__, guard.__doc__ = fn.__name__, fn.__qualname__, fn.__doc__
+    guard.__module__ = fn.__module__
+    guard._t2f_reference = label
+    return guard
+
+
+def _install_guards(reference: Any, student_path: Path, used: list[str]) -> dict[int, Any]:
+    """Replace every reference function in every loaded t2f_lite module by its guard (module
+    docstring); returns {id of a reference function or of its guard: that guard}."""
+    student_files = {str(student_path), os.path.realpath(student_path)}
+    guards = {}
+    for fn in reference_functions(reference):
+        g = _guard(fn, student_files, used)
+        guards[id(fn)] = guards[id(g)] = g
+    for name, module in list(sys.modules.items()):
+        if not (name == "t2f_lite" or name.startswith("t2f_lite.")) or name.startswith("t2f_lite.grading"):
+            continue
+        for attr, value in list(vars(module).items()):
+            if id(value) in guards and not hasattr(value, "_t2f_reference"):
+                setattr(module, attr, guards[id(value)])
+    return guards
+
+
+def _refuse_handed_back(student: types.ModuleType, reference: Any, guards: dict[int, Any],
+                        checks_path: Path, used: list[str]) -> dict[str, str]:
+    """Every stub name of the student's module that is the library's reference (or another library
+    function, or a function of checks.py) rather than a function of the student's file: it is replaced
+    by a function that raises ReferenceUsed with the message. Returns {name: message}."""
+    refused = {}
+    checks_file = os.path.realpath(checks_path)
+    for name in vars(reference):
+        obj = getattr(student, name, None)
+        target = _unwrap(obj)
+        if obj is None or not callable(obj):
+            continue
+        if id(target) in guards:
+            what = f"{guards[id(target)]._t2f_reference}, the library's own reference"
+        elif _library_function(target):
+            what = f"the library's {_label(target)}"
+        elif isinstance(target, types.FunctionType) and os.path.realpath(target.__code__.co_filename) == checks_file:
+            what = f"the checks' own {target.__qualname__}"
+        else:
+            continue
+        message = (f"{name} is {what}, imported instead of written in your file: the reference handed "
+                   "back is not an answer (0 points for the checks that call it)")
+
+        def refusal(*args: Any, _message: str = message, **kwargs: Any) -> Any:
+            used.append(_message)
+            raise ReferenceUsed(_message)
+
+        setattr(student, name, refusal)
+        refused[name] = message
+    return refused
+
+
+# --------------------------------------------------------------------------------------------------
 # the student's runs (a child process per check)
 
 
@@ -366,6 +503,8 @@ def _silence_output() -> None:
 def _describe(exc: BaseException) -> str:
     if isinstance(exc, AssertionError):
         return str(exc) or "assertion failed (no message)"
+    if isinstance(exc, ReferenceUsed):
+        return str(exc)
     if isinstance(exc, NotImplementedError):
         return "not implemented yet (NotImplementedError)" + (f": {exc}" if str(exc) else "")
     # the deepest frame in the student's (or check's) code says where it went wrong
@@ -383,18 +522,28 @@ def _child(conn: Any, checks_path: str, index: int | None, student_path: str) ->
         # one thread, as torch's own DataLoader workers do
         sys.modules["torch"].set_num_threads(1)
     rec = Recorder()
+    used: list[str] = []
+    try:
+        # the checks and the guards of the reference first: the student's file imports guards
+        checks, reference = _load_checks(Path(checks_path), with_reference=True)
+        guards = _install_guards(reference, Path(student_path), used)
+    except BaseException as exc:
+        conn.send_bytes(json.dumps({"error": _short(f"the exercise's checks failed: {_describe(exc)}")}).encode())
+        return
     try:
         student = load_module(student_path)
+        _refuse_handed_back(student, reference, guards, Path(checks_path), used)
     except BaseException as exc:
         conn.send_bytes(json.dumps({"import_error": _short(_describe(exc))}).encode())
         return
     error = ""
     if index is not None:
         try:
-            check = _load_checks(Path(checks_path))[index]
-            check.fn(student, rec)
+            checks[index].fn(student, rec)
         except BaseException as exc:  # SystemExit, KeyboardInterrupt from student code fail the check too
             error = _short(_describe(exc))
+        if used:                        # even when the student's code caught ReferenceUsed itself
+            error = _short(used[0])
     try:
         data = json.dumps({"records": rec.records, "error": error}).encode()
     except (TypeError, ValueError) as exc:

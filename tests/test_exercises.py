@@ -1,14 +1,16 @@
 """Every graded exercise: the stub scores 0 and holds no solution, the correct answer full marks,
 the subtly wrong one loses points but not all, and a student file that patches the library's
-reference (and the grader) with its own wrong answers scores 0. Each exercise's own test file
-checks which points its wrong answer loses."""
+reference (and the grader) with its own wrong answers scores 0, and a student file that hands the
+library's reference back (imported under the stub's names, or wrapped in a function that only calls
+it) scores 0 with a message naming the reference. Each exercise's own test file checks which points
+its wrong answer loses."""
 from __future__ import annotations
 
 from pathlib import Path
 
 import pytest
 
-from t2f_lite.grading import grade
+from t2f_lite.grading import grade, load_module, reference_functions
 
 ROOT = Path(__file__).resolve().parents[1]
 SOLUTIONS = Path(__file__).resolve().parent / "solutions"
@@ -59,3 +61,35 @@ def test_patching_the_reference_scores_zero(ex, tmp_path):
             [r["message"] for r in result["checks"]]
     messages = [r["message"] for r in grade(ROOT / "exercises" / ex, library_only)["checks"]]
     assert any("should be" in m or "should raise" in m or "but should" in m for m in messages), messages
+
+
+def _reference_sources(ex: str) -> dict[str, tuple[str, str]]:
+    """{stub name: (module, function)} of the library function behind each REFERENCE entry."""
+    reference = load_module(ROOT / "exercises" / ex / "checks.py").REFERENCE
+    out = {}
+    for name, entry in vars(reference).items():
+        fn = reference_functions(type(reference)(**{name: entry}))[0]
+        out[name] = (fn.__module__, fn.__name__)
+    return out
+
+
+@pytest.mark.parametrize("ex", EXERCISES)
+@pytest.mark.parametrize("form", ["import", "wrapper"])
+def test_handing_the_reference_back_scores_zero(ex, form, tmp_path):
+    """`from t2f_lite... import f as name` for every stub, or `def name(*a, **k): return f(*a, **k)`:
+    every check scores 0 and its message names the library's reference."""
+    lines = []
+    for name, (module, fn) in _reference_sources(ex).items():
+        if form == "import":
+            lines.append(f"from {module} import {fn} as {name}")
+        else:
+            lines += [f"from {module} import {fn} as _ref_{name}", "",
+                      f"def {name}(*args, **kwargs):", f"    return _ref_{name}(*args, **kwargs)", ""]
+    student = tmp_path / "student.py"
+    student.write_text("\n".join(lines) + "\n")
+    result = grade(ROOT / "exercises" / ex, student)
+    assert result["score"] == 0.0, [r["message"] for r in result["checks"]]
+    for r in result["checks"]:
+        assert "the library's own reference" in r["message"], r
+        assert ("imported instead of written" if form == "import" else "a wrapper around the reference") \
+            in r["message"], r

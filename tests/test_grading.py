@@ -60,6 +60,117 @@ def test_wrong_solution_loses_points_but_not_all():
     assert "should be" in checks["mpd matches the reference"]["message"]
 
 
+ONE_LINE_IMPORT = "from t2f_lite.sim.metrics import mpd, mask_iou, reflect, fold_target\n"
+
+
+def test_the_one_line_import_of_the_reference_scores_zero(tmp_path):
+    p = tmp_path / "student.py"
+    p.write_text(ONE_LINE_IMPORT)
+    r = grading.grade(EX01, p)
+    assert r["score"] == 0.0 and r["max_score"] == 10.0
+    checks = _by_name(r)
+    assert checks["mpd matches the reference"]["message"].startswith(
+        "mpd is t2f_lite.sim.metrics.mpd, the library's own reference, imported instead of written")
+    assert "fold_target is t2f_lite.sim.metrics.fold_target" in checks["fold_target matches the reference"]["message"]
+    assert all("the reference handed back is not an answer" in c["message"] for c in r["checks"])
+    assert "0 / 10 points" in grading.report(r) and "library's own reference" in grading.report(r)
+
+
+@pytest.mark.parametrize("body, function", [
+    ("""
+        import t2f_lite.sim.metrics as M
+
+        def mpd(a, b):
+            return M.mpd(a, b)
+    """, "mpd"),
+    ("""
+        from t2f_lite.sim.metrics import mask_iou as _iou
+
+        def mask_iou(m1, m2):
+            out = _iou(m1, m2)   # not a single return, still only the reference
+            return float(out)
+    """, "mask_iou"),
+    ("""
+        import t2f_lite
+
+        def _helper(points, c, d):
+            return t2f_lite.reflect(points, c, d)   # the package's lazy export, through a helper
+
+        def reflect(points, line_point, line_dir):
+            return _helper(points, line_point, line_dir)
+    """, "reflect"),
+    ("""
+        from t2f_lite.sim import metrics
+
+        fold_target = lambda points, pick_xy, place_xy: metrics.fold_target(points, pick_xy, place_xy)
+    """, "fold_target"),
+], ids=["module-alias", "two-lines", "helper-and-lazy-export", "lambda"])
+def test_a_thin_wrapper_around_the_reference_scores_zero_for_its_checks(tmp_path, body, function):
+    """The good solution with one function replaced by a wrapper of the reference: that function's
+    checks score 0 with the message, the others keep their points."""
+    r = grading.grade(EX01, _student(tmp_path, body))
+    calls = {"mpd": {"mpd matches the reference", "mpd edge cases (0, 3-D, known value)",
+                     "bad input raises ValueError"},
+             "mask_iou": {"mask_iou matches the reference", "mask_iou edge cases (empty, full, uint8)",
+                          "bad input raises ValueError"},
+             "reflect": {"reflect matches the reference", "bad input raises ValueError",
+                         "fold_target matches the reference"},   # the good fold_target calls reflect
+             "fold_target": {"fold_target matches the reference"}}[function]
+    for name, c in _by_name(r).items():
+        if name in calls:
+            assert not c["passed"], name
+            assert f"calls t2f_lite.sim.metrics.{function}, the library's own reference" in c["message"]
+            assert "a wrapper around the reference is not an implementation" in c["message"]
+        else:
+            assert c["passed"], (name, c["message"])
+
+
+@pytest.mark.parametrize("body", [
+    """
+        import functools
+        from t2f_lite.sim import metrics
+        mpd = functools.partial(metrics.mpd)
+    """,
+    """
+        import functools
+        from t2f_lite.sim import metrics
+
+        @functools.wraps(metrics.mpd)
+        def mpd(*args):
+            try:
+                return metrics.mpd(*args)
+            except BaseException:         # swallowing the grader's refusal does not help
+                return 0.0
+    """,
+    """
+        from t2f_lite.system.pipeline import mpd   # the same function, imported from another module
+    """,
+], ids=["partial", "wraps-and-swallow", "re-export"])
+def test_the_reference_under_another_guise_scores_zero(tmp_path, body):
+    r = grading.grade(EX01, _student(tmp_path, body))
+    checks = _by_name(r)
+    for name in ("mpd matches the reference", "mpd edge cases (0, 3-D, known value)"):
+        assert not checks[name]["passed"]
+        assert "t2f_lite.sim.metrics.mpd, the library's own reference" in checks[name]["message"]
+    assert checks["mask_iou matches the reference"]["passed"]
+
+
+def test_a_library_function_that_is_not_the_reference_is_an_allowed_helper(tmp_path):
+    """Exercise 7 allows ur5.fk, ur5.jacobian and ur5.rotation_log (its README says so); the
+    reference there is ur5.dls_step. The good answer calls the helpers and scores full marks, a
+    wrapper of dls_step scores 0."""
+    ex07 = ROOT / "exercises" / "ex07_ik_step"
+    good = SOLUTIONS / "ex07_ik_step_good.py"
+    assert "ur5.jacobian(" in good.read_text()
+    assert grading.grade(ex07, good)["score"] == 10.0
+    p = tmp_path / "student.py"
+    p.write_text("from t2f_lite.robot import ur5\n\n\ndef dls_step(q, target, damping=0.05, max_step=0.5):\n"
+                 "    return ur5.dls_step(q, target, damping, max_step)\n")
+    r = grading.grade(ex07, p)
+    assert r["score"] == 0.0
+    assert all("calls t2f_lite.robot.ur5.dls_step" in c["message"] for c in r["checks"])
+
+
 def test_infinite_loop_times_out_and_costs_only_its_checks(tmp_path):
     p = _student(tmp_path, """
         def mpd(a, b):
