@@ -132,7 +132,7 @@ def test_runner_uses_this_interpreter_fast_mode_and_inline_png(kernel_env, tmp_p
 
 # ---- the rendered copies (docs/notebooks/, made by `python -m t2f_lite render-notebooks`)
 RENDERED_DIR = NOTEBOOKS_DIR.parent / "docs" / "notebooks"
-RENDERED_MAX_BYTES = 15 * 1024 * 1024
+RENDERED_MAX_BYTES = 15_000_000
 
 
 def _cells(nb: nbformat.NotebookNode) -> list[tuple[str, str]]:
@@ -160,7 +160,7 @@ def test_rendered_copies_are_small_and_have_sources():
     orphans = sorted({p.name for p in copies} - {p.name for p in NOTEBOOKS})
     assert not orphans, f"docs/notebooks/ holds copies of no notebook: {orphans}"
     total = sum(p.stat().st_size for p in copies)
-    assert total <= RENDERED_MAX_BYTES, f"docs/notebooks/ holds {total / 1e6:.1f} MB, more than 15 MiB"
+    assert total <= RENDERED_MAX_BYTES, f"docs/notebooks/ holds {total / 1e6:.1f} MB, more than 15 MB"
 
 
 def test_render_runs_full_mode_and_keeps_the_old_copy_on_failure(tmp_path):

@@ -86,7 +86,7 @@ def render(source: Path, out_dir: Path, kernel: str, timeout_s: float = DEFAULT_
 
     nb = nbformat.read(source, as_version=4)
     client = NotebookClient(nb, kernel_name=kernel, timeout=int(timeout_s), allow_errors=False,
-                            resources={"metadata": {"path": str(source.parent)}})
+                            record_timing=False, resources={"metadata": {"path": str(source.parent)}})
     client.execute()
     nb.metadata.pop("widgets", None)
     nb.metadata["kernelspec"] = {"name": "python3", "display_name": "Python 3", "language": "python"}
