@@ -363,9 +363,10 @@ def _library_function(obj: Any) -> bool:
 
 def reference_functions(reference: Any) -> list[types.FunctionType]:
     """The library functions behind an exercise's REFERENCE: each entry that is one, and for an adapter
-    written in checks.py (a lambda, a small function), the t2f_lite functions its code names."""
+    written in checks.py (a lambda, a small function), the t2f_lite functions its code names and the
+    function of the stub's name in the t2f_lite modules it names."""
     found: dict[int, types.FunctionType] = {}
-    for entry in vars(reference).values():
+    for stub, entry in vars(reference).items():
         if _library_function(entry):
             found[id(entry)] = entry
             continue
@@ -377,7 +378,7 @@ def reference_functions(reference: Any) -> list[types.FunctionType]:
             if _library_function(obj):
                 found[id(obj)] = obj
             elif isinstance(obj, types.ModuleType) and obj.__name__.startswith("t2f_lite"):
-                for attr in code.co_names:
+                for attr in (*code.co_names, stub):
                     fn = getattr(obj, attr, None)
                     if _library_function(fn):
                         found[id(fn)] = fn

@@ -6,6 +6,8 @@ it) scores 0 with a message naming the reference. Each exercise's own test file 
 its wrong answer loses."""
 from __future__ import annotations
 
+import json
+import re
 from pathlib import Path
 
 import pytest
@@ -61,6 +63,30 @@ def test_patching_the_reference_scores_zero(ex, tmp_path):
             [r["message"] for r in result["checks"]]
     messages = [r["message"] for r in grade(ROOT / "exercises" / ex, library_only)["checks"]]
     assert any("should be" in m or "should raise" in m or "but should" in m for m in messages), messages
+
+
+README_SECTIONS = ["## Points", "## What to implement", "**Allowed:**", "## Hints", "## Grading"]
+
+
+@pytest.mark.parametrize("ex", EXERCISES)
+def test_readme_has_the_one_format_and_the_checks_points(ex):
+    """Every README: the sections in one order, the points table of checks.py's CHECKS, the shell
+    command, and the notebook call that its notebook really makes."""
+    text = (ROOT / "exercises" / ex / "README.md").read_text()
+    at = [text.find(s) for s in README_SECTIONS]
+    assert all(i >= 0 for i in at) and at == sorted(at), (ex, dict(zip(README_SECTIONS, at)))
+    checks = load_module(ROOT / "exercises" / ex / "checks.py").CHECKS
+    table = text[at[0]:at[1]]
+    rows = re.findall(r"^\| (.+?) \| ([0-9.]+) \|$", table, flags=re.M)
+    assert rows == [(c.name, f"{c.points:g}") for c in checks], ex
+    assert f"**total** | **{sum(c.points for c in checks):g}**" in table
+    grading = text[at[4]:]
+    assert f"python -m t2f_lite grade exercises/{ex}" in grading
+    call = f'grade_in_notebook(find_exercise("{ex}"))'
+    assert call in grading and "from t2f_lite.grading import find_exercise, grade_in_notebook" in grading
+    notebook = re.search(r"`(notebooks/\w+\.ipynb)` has this cell", grading).group(1)
+    cells = json.loads((ROOT / notebook).read_text())["cells"]
+    assert any(call in "".join(c["source"]) for c in cells if c["cell_type"] == "code"), (ex, notebook)
 
 
 def _reference_sources(ex: str) -> dict[str, tuple[str, str]]:
