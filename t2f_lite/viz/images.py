@@ -435,17 +435,25 @@ def show_video(path: str | os.PathLike, width: int | None = None) -> None:
     path = Path(path)
     if not path.is_file():
         raise ValueError(f"no video file at {path}")
+    _display("webm", path.read_bytes(), width)
+
+
+def _display(kind: str, data: bytes, width: int | None) -> None:
+    """Show PNG or WebM bytes inline in Jupyter (nothing outside IPython); returns None."""
     if width is not None and (not isinstance(width, (int, np.integer)) or width < 1):
         raise ValueError(f"width must be a positive integer number of pixels or None, got {width!r}")
     try:
         from IPython import get_ipython
-        from IPython.display import Video, display
+        from IPython.display import Image, Video, display
     except ImportError:
         return None
     if get_ipython() is None:
         return None
-    display(Video(path.read_bytes(), embed=True, mimetype="video/webm", width=width,
-                  html_attributes="controls loop autoplay muted"))
+    if kind == "png":
+        display(Image(data=data, format="png", width=width))
+    else:
+        display(Video(data, embed=True, mimetype="video/webm", width=width,
+                      html_attributes="controls loop autoplay muted"))
     return None
 
 
@@ -458,14 +466,4 @@ def show(img_or_list: np.ndarray | Sequence[np.ndarray], width: int | None = Non
         img = to_rgb(img_or_list)
     else:
         img = tile(list(img_or_list))
-    if width is not None and (not isinstance(width, (int, np.integer)) or width < 1):
-        raise ValueError(f"width must be a positive integer number of pixels or None, got {width!r}")
-    try:
-        from IPython import get_ipython
-        from IPython.display import Image, display
-    except ImportError:
-        return None
-    if get_ipython() is None:
-        return None
-    display(Image(data=to_png_bytes(img), format="png", width=width))
-    return None
+    return _display("png", to_png_bytes(img), width)
