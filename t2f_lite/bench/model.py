@@ -18,6 +18,7 @@ import torch
 from t2f_lite.data.dataset import make_shard
 from t2f_lite.perception.model import CHECKPOINTS, build_model, load_model, predict
 from t2f_lite.perception.peft import trainable_parameters
+from t2f_lite.training.options import resolve_device
 
 
 def infer_ms(model, demos: list[dict], calls: int) -> tuple[float, float]:
@@ -33,26 +34,29 @@ def infer_ms(model, demos: list[dict], calls: int) -> tuple[float, float]:
     return 1000 * float(np.median(times)), 1000 * float(np.percentile(times, 90))
 
 
-def run(fast: bool = False) -> dict:
-    """Measure; returns a dict of figures (see the module docstring)."""
+def run(fast: bool = False, device: str = "cpu") -> dict:
+    """Measure; returns a dict of figures (see the module docstring). device: where the models run
+    (options.resolve_device: "cpu", "cuda" or "auto")."""
+    dev = resolve_device(device)
     threads = torch.get_num_threads()
     torch.set_num_threads(1)
     try:
         demos = make_shard("SI", 0, 0, 4 if fast else 8)
         calls = 20 if fast else 200
-        out: dict = {"threads": 1, "calls": calls, "checkpoints": {}}
+        out: dict = {"threads": 1, "device": dev.type, "calls": calls, "checkpoints": {}}
         config = None
         for name, path in CHECKPOINTS.items():
             if not path.is_file():
                 out["checkpoints"][name] = None
                 continue
-            model = load_model(name)
+            model = load_model(name).to(dev)
             config = model.config
             median, p90 = infer_ms(model, demos, calls)
             out["checkpoints"][name] = {"file": path.name, "size_mb": round(path.stat().st_size / 2 ** 20, 2),
                                         "infer_ms_per_step": round(median, 2), "infer_ms_p90": round(p90, 2)}
         for kind in ("dora", "lora", "ia3"):
-            t, n = trainable_parameters(build_model({**(config or {}), "peft": kind}))
+            t, n = trainable_parameters(build_model({**{k: v for k, v in (config or {}).items() if k != "vocab"},
+                                                     "peft": kind}))
             out[f"trainable_pct_{kind}"] = round(100.0 * t / n, 3)
             if kind == "dora":
                 out["n_params"], out["n_trainable_dora"] = n, t

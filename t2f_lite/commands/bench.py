@@ -1,9 +1,11 @@
 """`python -m t2f_lite bench NAME [options]`: run a benchmark of t2f_lite/bench/ and print its
 measured figures as one JSON line.
 
-    bench sim | dataset | model | robot        [--fast]
+    bench sim | dataset | robot  [--fast]
+    bench model   [--fast] [--device cpu|cuda|auto]
     bench demo    [--fast] [--seeds A-B | S,S,...] [--checkpoint full|benchmark|PATH]
-    bench pixels  [--fast] [--checkpoint benchmark|full|PATH] [--n N] [--seed S]
+    bench pixels  [--fast] [--checkpoint benchmark|full|PATH] [--n N] [--seed S] [--split test|open]
+    bench asr     [--fast] [--voices V,V,...] [--n N] [--threads T]   (one JSON line per voice, then all)
 
 The bench module is imported when its name is given (importlib), so one bench does not pay for
 another's imports.
@@ -17,7 +19,7 @@ import sys
 
 from t2f_lite.commands.common import first_paragraph
 
-BENCHES = ("sim", "dataset", "model", "robot", "demo", "pixels")
+BENCHES = ("sim", "dataset", "model", "robot", "demo", "pixels", "asr")
 MAX_SEEDS = 1000    # 5 commands x 1000 seeds is about three hours on this machine
 
 
@@ -49,10 +51,22 @@ def bench_options(name: str, doc: str, argv: list[str]) -> dict:
     if name == "demo":
         ap.add_argument("--seeds", default=None, help="A-B (inclusive) or S,S,... (default 0-9; --fast: 0-1)")
         ap.add_argument("--checkpoint", default=None, help="full | benchmark | PATH (default: full)")
+    elif name == "model":
+        ap.add_argument("--device", default="cpu", choices=("auto", "cpu", "cuda"),
+                        help="where the models run (default cpu; one CPU thread either way)")
     elif name == "pixels":
         ap.add_argument("--checkpoint", default="benchmark", help="benchmark | full | PATH (default: benchmark)")
         ap.add_argument("--n", type=int, default=200, help="test demonstrations per condition (--fast: 20)")
-        ap.add_argument("--seed", type=int, default=7)
+        ap.add_argument("--seed", type=int, default=7, help="test demonstrations' seed (--split open: the "
+                        "evaluation seed, as evaluate --seed; give 0 for evaluate's default)")
+        ap.add_argument("--split", default="test", choices=("test", "open"),
+                        help="test: SI and UT test demonstrations; open: the open split's episodes, the "
+                             "expert's pixels on the model's own state")
+    elif name == "asr":
+        ap.add_argument("--voices", default=None, help="espeak-ng voices V,V,... (default: five; --fast: two)")
+        ap.add_argument("--n", type=int, default=None, help="commands per list, known and open (default all; "
+                        "--fast: 3)")
+        ap.add_argument("--threads", type=int, default=1, help="recogniser CPU threads (default 1: one core)")
     kwargs = vars(ap.parse_args(argv))
     if name == "demo" and kwargs["seeds"] is not None:
         kwargs["seeds"] = parse_seeds(kwargs["seeds"])

@@ -1,7 +1,12 @@
 """`python -m t2f_lite evaluate`: score a policy with the benchmark protocol (data/protocol.py).
 
 `python -m t2f_lite evaluate [--policy model|oracle|random] [--checkpoint benchmark|full|PATH]
-[--noise-px SIGMA] [--episodes K] [--seed S] [--conditions SI UI UT open] [--tasks DSF ...] [--json]`
+[--noise-px SIGMA] [--episodes K] [--seed S] [--conditions SI UI UT open] [--tasks DSF ...] [--json]
+[--out FILE.json] [--device cpu|cuda|auto]`
+
+Every cell carries its step success "sr", the Wilson 95 % interval "sr_ci" and the step count
+"n_steps", "sr_first" (each episode's first policy step), MPD, MIoU, the episode success and the
+paper's count (data/protocol.py); the markdown table shows each SR with its interval.
 
 The model policy uses the benchmark checkpoint by default: it never saw the unseen-task
 combinations or the unseen wording, so its SI / UI / UT figures are held-out results. Which
@@ -25,12 +30,16 @@ from t2f_lite.data.protocol import (
     random_policy,
     stateful,
 )
+from t2f_lite.io import write_json
 from t2f_lite.perception.model import CHECKPOINTS, load_model, model_policy
+from t2f_lite.training.options import DEVICES, resolve_device
 
 
-def make_policy(name: str, checkpoint: str | None = "benchmark", seed: int = 0, noise_px: float = 0.0):
+def make_policy(name: str, checkpoint: str | None = "benchmark", seed: int = 0, noise_px: float = 0.0,
+                device: str = "cpu"):
     """The policy called `name` (oracle | random | model) and a line saying what it is; the model
-    policy loads `checkpoint` (benchmark | full | a path); the oracle may get Gaussian pixel noise."""
+    policy loads `checkpoint` (benchmark | full | a path) onto `device`; the oracle may get Gaussian
+    pixel noise."""
     if noise_px and name != "oracle":
         raise ValueError(f"--noise-px applies to the oracle policy only, not to {name!r}")
     if name == "oracle":
@@ -41,7 +50,7 @@ def make_policy(name: str, checkpoint: str | None = "benchmark", seed: int = 0, 
     if name == "random":
         return random_policy(seed), "policy: random pixels on the cloth"
     if name == "model":
-        model = load_model(checkpoint)
+        model = load_model(checkpoint).to(resolve_device(device))
         kind = model.meta.get("kind", "benchmark")
         note = ("trained without the unseen-task combinations and the unseen wording: SI / UI / UT are "
                 "held-out figures" if kind == "benchmark" else
@@ -67,13 +76,17 @@ def main(argv: list[str]) -> int:
                     help=f"of {' '.join(CONDITIONS)} (default: {' '.join(BENCHMARK_CONDITIONS)}; open: "
                          "held-out open plans, one row per garment)")
     ap.add_argument("--json", action="store_true", help="print one JSON object")
+    ap.add_argument("--out", default=None, help="also write the table as JSON to this file")
+    ap.add_argument("--device", default="cpu", choices=DEVICES, help="the model's device (default cpu)")
     a = ap.parse_args(argv)
     try:
-        policy, what = make_policy(a.policy, a.checkpoint, a.seed, a.noise_px)
+        policy, what = make_policy(a.policy, a.checkpoint, a.seed, a.noise_px, a.device)
         print(what, file=sys.stderr)
         table = evaluate(policy, a.episodes, a.seed, tuple(a.conditions), a.tasks, progress=not a.json)
     except (ValueError, FileNotFoundError) as exc:
         print(f"error: {exc}", file=sys.stderr)
         return 2
+    if a.out:
+        write_json(a.out, table)
     print(json.dumps(table) if a.json else markdown(table))
     return 0

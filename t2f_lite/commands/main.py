@@ -6,6 +6,10 @@ name when its command is given (importlib), so a command pays only for the compo
 Bad input (a ValueError or FileNotFoundError from a command) and a path that cannot be read or
 written (an OSError) print "error: <message>" and exit with status 2; T2F_LITE_TRACEBACK=1 shows
 the traceback instead.
+
+`python -m t2f_lite --threads N <command> ...` sets the torch threads of the training commands
+(train, pretrain, ablate; environment variable T2F_THREADS, default 2): 1 is faster when another
+job shares a 2-core machine.
 """
 from __future__ import annotations
 
@@ -21,6 +25,7 @@ COMMANDS = {
     "evaluate": ("evaluate", "score a policy (oracle | random | model) with the benchmark protocol"),
     "pretrain": ("pretrain", "pretrain SigLIP-lite on simulator image-text pairs"),
     "train": ("train", "train the perception module (DoRA + fusion + decoders)"),
+    "recipe": ("recipe", "make a checkpoint from nothing: recipe quick | benchmark | full [--dry-run]"),
     "ablate": ("ablate", "run the miniature ablations (tables II and III)"),
     "plan": ("plan", "decompose a high-level command into sub-tasks (--list: known commands)"),
     "eval-planner": ("eval_planner", "planning success per task, every plan verified in simulation"),
@@ -32,7 +37,7 @@ COMMANDS = {
 
 def usage() -> str:
     """The command list of `python -m t2f_lite --help`."""
-    lines = ["usage: python -m t2f_lite <command> [args]", "", "commands:"]
+    lines = ["usage: python -m t2f_lite [--threads N] <command> [args]", "", "commands:"]
     width = max(map(len, COMMANDS)) + 1
     lines += [f"  {name:<{width}} {text}" for name, (_, text) in COMMANDS.items()]
     return "\n".join(lines)
@@ -41,6 +46,13 @@ def usage() -> str:
 def main(argv: list[str] | None = None) -> int:
     """Dispatch `python -m t2f_lite <command> ...` to t2f_lite.commands.<module>.main(argv)."""
     argv = list(sys.argv[1:] if argv is None else argv)
+    if argv[:1] == ["--threads"]:
+        if len(argv) < 2 or not argv[1].isdigit() or int(argv[1]) < 1:
+            print("error: --threads takes an integer >= 1, before the command "
+                  "(python -m t2f_lite --threads 1 train ...)", file=sys.stderr)
+            return 2
+        os.environ["T2F_THREADS"] = argv[1]
+        argv = argv[2:]
     if not argv or argv[0] in ("-h", "--help", "help"):
         print(usage())
         return 0

@@ -23,10 +23,7 @@ On disk (a folder):
 - shard_00000.npz ...: arrays rgb (K, H, W, 3) uint8, depth (K, H, W) float32, pick (K, 2) and
   place (K, 2) float32 pixels (u, v), keypoints (K, N_KEYPOINTS, 2) float32: the pixel of every
   named keypoint of the garment in garments.keypoint_names order (the pretraining captions of
-  pretrain.py name them; folders made before this array existed load without it); with
-  `--outcomes` also after_rgb, after_depth, after_keypoints: the observation after each step, the
-  outcome of the demonstration (pretrain.py's outcome images; never a heatmap training input); written
-  compressed, to a temp name, then renamed;
+  pretrain.py name them); written compressed, to a temp name, then renamed;
 - index.json: {"format": "t2f_lite-demos-1", "image_size", "n", "shards": [{"file", "n"}],
   "demos": [{"shard", "row", "task", "garment", "step", "condition", "instruction", "pick_part",
   "place_part", "seed"}]}, written last (atomically), so a folder with an index is complete.
@@ -55,7 +52,6 @@ CONDITIONS = ("train", "SI", "UI", "UT", "full", "open")    # the index seeds ea
 TRAIN_SPLITS = ("train", "full", "open")                     # what a training run may read
 BENCHMARK_SPLITS = ("train",)                                # ... the benchmark checkpoint's
 N_KEYPOINTS = max(len(keypoint_names(k)) for k in GARMENT_KINDS)
-OUTCOME_KEYS = ("after_rgb", "after_depth", "after_keypoints")
 
 
 def gaussian_heatmap(uv: np.ndarray, size: int = IMAGE_SIZE, sigma_px: float | None = None) -> np.ndarray:
@@ -124,13 +120,22 @@ def check_train_split(demos: dict, what: str = "training", allowed: tuple = BENC
                          + ("" if test else " (or train the full checkpoint: train --full)"))
 
 
-def episode(garment: str, steps: tuple, seed: int, size: int = IMAGE_SIZE, outcomes: bool = False,
-            noise_m: float = 0.0) -> list[dict]:
+def expert_pixels(cloth, sub, depth: np.ndarray, action: tuple | None = None) -> tuple[np.ndarray, np.ndarray]:
+    """The expert's pick and place pixels (u, v) float32 for sub-task `sub` on `cloth` as the
+    camera sees it (depth (H, W)): the grasped particle projected at its height, the place point
+    where the camera sees the surface above it (surface_pixel). action: the expert's (pick, place)
+    table points if already computed (tasks.oracle_action)."""
+    pick, place = oracle_action(cloth, sub) if action is None else action
+    h = cloth.height[cloth.keypoints[sub.pick]]
+    pick_px = project(np.array([[pick[0], pick[1], h]]), depth.shape[0])[0][0]
+    return pick_px.astype(np.float32), surface_pixel(place, depth).astype(np.float32)
+
+
+def episode(garment: str, steps: tuple, seed: int, size: int = IMAGE_SIZE, noise_m: float = 0.0) -> list[dict]:
     """Run the expert through `steps` on a `garment` from garment seed `seed`; one record per step.
 
     Each record: rgb, depth (the observation before the step), pick / place pixels, keypoints
-    (N_KEYPOINTS, 2) pixels of every named keypoint (keypoint_pixels), the sub-task, and its index;
-    with `outcomes` also after_rgb, after_depth, after_keypoints: the observation after the step.
+    (N_KEYPOINTS, 2) pixels of every named keypoint (keypoint_pixels), the sub-task, and its index.
     Unseen-task steps are run too (the states after them are real), flagged.
 
     noise_m > 0 (a stated addition, DART: Laskey et al. 2017, "disturbances for augmenting robot
@@ -149,18 +154,14 @@ def episode(garment: str, steps: tuple, seed: int, size: int = IMAGE_SIZE, outco
     keypoints = keypoint_pixels(cloth, size)
     for i, sub in enumerate(steps):
         pick, place = oracle_action(cloth, sub)
-        h = cloth.height[cloth.keypoints[sub.pick]]
-        pick_px = project(np.array([[pick[0], pick[1], h]]), size)[0][0]
-        place_px = surface_pixel(place, depth)
-        rec = {"rgb": rgb, "depth": depth, "pick": pick_px.astype(np.float32),
-               "place": place_px.astype(np.float32), "keypoints": keypoints, "sub": sub, "step": i}
+        pick_px, place_px = expert_pixels(cloth, sub, depth, (pick, place))
+        rec = {"rgb": rgb, "depth": depth, "pick": pick_px, "place": place_px, "keypoints": keypoints,
+               "sub": sub, "step": i}
         if noise is not None:
             pick, place = pick + noise.normal(0.0, noise_m, 2), place + noise.normal(0.0, noise_m, 2)
         pick_place(cloth, pick, place)
         rgb, depth = render(cloth, size)
         keypoints = keypoint_pixels(cloth, size)
-        if outcomes:
-            rec.update(after_rgb=rgb, after_depth=depth, after_keypoints=keypoints)
         out.append(rec)
     return out
 
@@ -206,9 +207,9 @@ def _wording(condition: str) -> str:
 
 
 def make_shard(condition: str, seed: int, shard: int, n: int, size: int = IMAGE_SIZE,
-               outcomes: bool = False, noise_m: float = 0.0) -> list[dict]:
+               noise_m: float = 0.0) -> list[dict]:
     """The demonstrations of one shard: n records from episodes seeded by (seed, condition, shard);
-    outcomes adds each step's after-observation, noise_m the expert's execution noise (episode;
+    noise_m the expert's execution noise (episode;
     training demonstrations only: the test splits are the protocol's clean expert states)."""
     noise_m = check_noise(noise_m, condition)
     rng = np.random.default_rng([int(seed), CONDITIONS.index(condition), int(shard)])
@@ -217,7 +218,7 @@ def make_shard(condition: str, seed: int, shard: int, n: int, size: int = IMAGE_
     while len(demos) < n:
         task, garment, steps, gseed = _episode_plan(condition, shard * 7 + k, rng)
         k += 1
-        for rec in episode(garment, steps, gseed, size, outcomes, noise_m):
+        for rec in episode(garment, steps, gseed, size, noise_m):
             sub = rec["sub"]
             if not _keep(condition, sub):
                 continue
@@ -230,17 +231,15 @@ def make_shard(condition: str, seed: int, shard: int, n: int, size: int = IMAGE_
 
 
 def _write_shard(args: tuple) -> list[dict]:
-    out_dir, condition, seed, shard, n, size, outcomes, noise_m = args
-    demos = make_shard(condition, seed, shard, n, size, outcomes, noise_m)
+    out_dir, condition, seed, shard, n, size, noise_m = args
+    demos = make_shard(condition, seed, shard, n, size, noise_m)
     name = f"shard_{shard:05d}.npz"
     with atomic_path(Path(out_dir) / name) as tmp:
         np.savez_compressed(tmp, rgb=np.stack([d["rgb"] for d in demos]),
                             depth=np.stack([d["depth"] for d in demos]),
                             pick=np.stack([d["pick"] for d in demos]),
                             place=np.stack([d["place"] for d in demos]),
-                            keypoints=np.stack([d["keypoints"] for d in demos]),
-                            **({key: np.stack([d[key] for d in demos]) for key in OUTCOME_KEYS}
-                               if "after_rgb" in demos[0] else {}))
+                            keypoints=np.stack([d["keypoints"] for d in demos]))
     return [{"shard": shard, "row": r, "task": d["task"], "garment": d["garment"],
              "step": d["step"], "condition": d["condition"], "instruction": d["instruction"],
              "pick_part": d["sub"].pick, "place_part": d["sub"].place, "seed": d["seed"]}
@@ -248,11 +247,9 @@ def _write_shard(args: tuple) -> list[dict]:
 
 
 def generate(out_dir: str | os.PathLike, n: int, seed: int = 0, condition: str = "train",
-             size: int = IMAGE_SIZE, workers: int = 2, progress: bool = True, outcomes: bool = False,
-             noise_mm: float = 0.0) -> Path:
+             size: int = IMAGE_SIZE, workers: int = 2, progress: bool = True, noise_mm: float = 0.0) -> Path:
     """Generate n demonstrations of a condition (train | full | open | SI | UI | UT) into out_dir;
-    returns it. outcomes: also store each step's after-observation (for `pretrain --outcomes`).
-    noise_mm: the expert's execution noise in millimetres (episode's noise_m; training splits only).
+    returns it. noise_mm: the expert's execution noise in millimetres (episode's noise_m; training splits only).
 
     Shards are made in `workers` processes; memory stays flat in n (only the index is kept).
     """
@@ -268,7 +265,7 @@ def generate(out_dir: str | os.PathLike, n: int, seed: int = 0, condition: str =
     noise_m = check_noise(noise_mm / 1000.0, condition)          # before any folder or worker
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
-    jobs = [(str(out), condition, seed, s, min(SHARD_SIZE, n - s * SHARD_SIZE), size, outcomes, noise_m)
+    jobs = [(str(out), condition, seed, s, min(SHARD_SIZE, n - s * SHARD_SIZE), size, noise_m)
             for s in range((n + SHARD_SIZE - 1) // SHARD_SIZE)]
     records: list[dict] = []
     bar = _progress(len(jobs), f"demos ({condition})", progress)
@@ -319,16 +316,13 @@ def load_index(root: str | os.PathLike) -> dict:
     return index
 
 
-def load_shard(root: str | os.PathLike, name: str, outcomes: bool = False) -> dict:
-    """Load one shard's arrays (rgb, depth, pick, place, and keypoints when the shard has them; with
-    `outcomes` also OUTCOME_KEYS when it has them); a damaged or truncated shard raises a ValueError
-    naming it."""
+def load_shard(root: str | os.PathLike, name: str) -> dict:
+    """Load one shard's arrays (rgb, depth, pick, place, and keypoints when the shard has them); a
+    damaged or truncated shard raises a ValueError naming it."""
     path = Path(root) / name
     try:
         with np.load(path) as z:
             keys = ("rgb", "depth", "pick", "place") + (("keypoints",) if "keypoints" in z.files else ())
-            if outcomes:
-                keys += tuple(k for k in OUTCOME_KEYS if k in z.files)
             return {k: z[k] for k in keys}
     except FileNotFoundError:
         raise FileNotFoundError(f"shard {path} is missing") from None

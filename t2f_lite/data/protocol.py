@@ -22,6 +22,8 @@ camera (pixel to 3D, section III-D).
 """
 from __future__ import annotations
 
+import math
+
 from typing import Callable
 
 import numpy as np
@@ -140,20 +142,58 @@ def run_episode(policy_factory, task: str, condition: str, seed: int, rng: np.ra
             "final_mpd": final, "episode_success": final < SUCCESS_MPD_M}
 
 
+def wilson_interval(successes: int, n: float, z: float = 1.96) -> list[float]:
+    """The Wilson score interval [lo, hi] (percent) of a success rate from `successes` of `n`
+    trials (95 % for z = 1.96): centre (p + z^2 / 2n) / (1 + z^2 / n), half-width
+    z sqrt(p (1 - p) / n + z^2 / 4n^2) / (1 + z^2 / n). It stays inside [0, 100] and is not empty
+    at 0 or n successes, where the normal interval is. n may be an effective count (average_cell)."""
+    if n <= 0:
+        return [float("nan"), float("nan")]
+    p = successes / n
+    d = 1 + z * z / n
+    centre = (p + z * z / (2 * n)) / d
+    half = z * math.sqrt(p * (1 - p) / n + z * z / (4 * n * n)) / d
+    return [100.0 * max(0.0, centre - half), 100.0 * min(1.0, centre + half)]
+
+
 def summarise(episodes: list[dict]) -> dict:
-    """A cell {"sr", "mpd", "miou", "episode_sr", "sr_paper"} (percent, metres, percent, percent,
-    percent): sr, mpd and miou over the steps the policy executed (our strict count), episode_sr
-    over the final states, sr_paper over every step, the expert's too (the paper's count)."""
+    """A cell {"sr", "sr_ci", "n_steps", "sr_first", "mpd", "miou", "episode_sr", "sr_paper",
+    "episodes"}: sr, mpd and miou over the steps the policy executed (our strict count; percent,
+    metres, percent), sr_ci the Wilson 95 % interval of sr (percent) over those n_steps steps,
+    sr_first the success of each episode's first policy step (percent: what one step does from a
+    state the expert made), episode_sr over the final states, sr_paper over every step, the
+    expert's too (the paper's count)."""
     steps = [s for e in episodes for s in e["steps"]]
     every = [s for e in episodes for s in e["all_steps"]]
     if not steps:
         nan = float("nan")
-        return {"sr": nan, "mpd": nan, "miou": nan, "episode_sr": nan, "sr_paper": nan}
-    return {"sr": 100.0 * float(np.mean([s["success"] for s in steps])),
+        return {"sr": nan, "sr_ci": [nan, nan], "n_steps": 0, "sr_first": nan, "mpd": nan, "miou": nan,
+                "episode_sr": nan, "sr_paper": nan, "episodes": len(episodes)}
+    wins = int(sum(s["success"] for s in steps))
+    firsts = [e["steps"][0]["success"] for e in episodes if e["steps"]]
+    return {"sr": 100.0 * wins / len(steps), "sr_ci": wilson_interval(wins, len(steps)), "n_steps": len(steps),
+            "sr_first": 100.0 * float(np.mean(firsts)),
             "mpd": float(np.mean([s["mpd"] for s in steps])),
             "miou": 100.0 * float(np.mean([s["iou"] for s in steps])),
             "episode_sr": 100.0 * float(np.mean([e["episode_success"] for e in episodes])),
-            "sr_paper": 100.0 * float(np.mean([s["success"] for s in every]))}
+            "sr_paper": 100.0 * float(np.mean([s["success"] for s in every])), "episodes": len(episodes)}
+
+
+def average_cell(cells: list[dict]) -> dict:
+    """The "avg" cell of a condition: every figure the mean over its rows (the paper's average of
+    the tasks), n_steps and episodes summed, and sr_ci the Wilson interval of the mean at the
+    effective count n_eff = R^2 / sum_i(1 / n_i) of R rows of n_i steps (the mean of R equally
+    weighted rates has the variance of one rate measured on n_eff trials)."""
+    keys = [k for k in cells[0] if k not in ("sr_ci", "n_steps", "episodes")]
+    out = {k: float(np.mean([c[k] for c in cells])) for k in keys}
+    out["n_steps"] = int(sum(c["n_steps"] for c in cells))
+    out["episodes"] = int(sum(c["episodes"] for c in cells))
+    if all(c["n_steps"] > 0 for c in cells):
+        n_eff = len(cells) ** 2 / sum(1.0 / c["n_steps"] for c in cells)
+        out["sr_ci"] = wilson_interval(out["sr"] / 100.0 * n_eff, n_eff)
+    else:
+        out["sr_ci"] = [float("nan"), float("nan")]
+    return out
 
 
 def evaluate(policy, episodes: int = 10, seed: int = 0, conditions: tuple = BENCHMARK_CONDITIONS,
@@ -200,8 +240,7 @@ def evaluate(policy, episodes: int = 10, seed: int = 0, conditions: tuple = BENC
                     bar.update(1)
             table[c][row] = summarise(eps)
             all_eps.extend(eps)
-        cells = [table[c][r] for r in rows]
-        table[c]["avg"] = {k: float(np.mean([cell[k] for cell in cells])) for k in cells[0]}
+        table[c]["avg"] = average_cell([table[c][r] for r in rows])
     if bar is not None:
         bar.close()
     if return_episodes:
@@ -215,9 +254,16 @@ def stateful(factory: Callable) -> Callable:
     return factory
 
 
+def sr_text(cell: dict) -> str:
+    """A cell's step success with its Wilson 95 % interval: "96.4 [93.9, 98.0]"."""
+    lo, hi = cell["sr_ci"]
+    return f"{cell['sr']:.1f} [{lo:.1f}, {hi:.1f}]"
+
+
 def markdown(table: dict) -> str:
-    """The paper's table I layout: rows SI / UI / UT, per task SR, MPD (mm) and MIoU, the averages
-    in our count and in the paper's; an open split gets a table of its own (rows: garments)."""
+    """The paper's table I layout: rows SI / UI / UT, per task SR [Wilson 95 % interval], MPD (mm)
+    and MIoU, the averages in our count and in the paper's; an open split gets a table of its own
+    (rows: garments)."""
     out = []
     for kind in ([c for c in table if c != "open"], [c for c in table if c == "open"]):
         if not kind:
@@ -228,8 +274,8 @@ def markdown(table: dict) -> str:
         rows = [head, "|" + "---|" * (1 + 3 * len(cols) + 3)]
         for c in kind:
             cells = table[c]
-            parts = [f"{cells[t]['sr']:.1f} | {1000 * cells[t]['mpd']:.1f} | {cells[t]['miou']:.1f}" for t in cols]
-            rows.append(f"| {c} | " + " | ".join(parts) + f" | {cells['avg']['sr']:.1f} | "
+            parts = [f"{sr_text(cells[t])} | {1000 * cells[t]['mpd']:.1f} | {cells[t]['miou']:.1f}" for t in cols]
+            rows.append(f"| {c} | " + " | ".join(parts) + f" | {sr_text(cells['avg'])} | "
                         f"{cells['avg']['episode_sr']:.1f} | {cells['avg']['sr_paper']:.1f} |")
         out.append("\n".join(rows))
     return "\n\n".join(out)

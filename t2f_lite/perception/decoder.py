@@ -25,14 +25,13 @@ blocks (after Yu and Koltun's dilated context module; depthwise-separable to sta
 trainable budget): a depthwise 3x3 convolution with dilation 1, 2, 4, 8, 16, ..., a 1x1 convolution,
 GELU, added back. Five blocks see about 250 px, a whole garment, so the map can say "halfway along
 this edge". The stem is instruction-independent and shared by the two decoders (config key
-"context"; 0 = the 12-px stem of the checkpoints made before).
+"context": the number of blocks, 5 in the shipped checkpoints).
 
 Stated addition (grounding.py, config "grounding", on by default): each decoder also reads its
 branch's grounding map G (B, g, g), the pretrained backbone's patch-phrase score of the segment's
-noun phrase, upsampled to 56 x 56 and concatenated beside the detail map (one more channel of conv2);
-with "gate" the fused tokens are also multiplied by G before conv1.
+noun phrase, upsampled to 56 x 56 and concatenated beside the detail map (one more channel of conv2).
 
-Stated option (config "mirror_detail", `train --mirror-detail`): every kernel of the stem is made
+Stated choice (config "mirror_detail", on in the shipped checkpoints): every kernel of the stem is made
 left-right symmetric (each convolution uses (w + w flipped left-right) / 2), so the detail map is
 mirror-equivariant: stem(mirror(x)) = mirror(stem(x)) exactly. The stem then describes local shape
 ("the tip of a sleeve", "a top corner on the straight side") the same way in a scene and in its
@@ -107,18 +106,15 @@ class DetailStem(nn.Module):
 class CUNDecoder(nn.Module):
     """phi of eqs. 9-10: fused tokens (B, P+1, D) and the detail map (B, C_d, 4g, 4g) -> logits
     (B, H, W). See the module docstring. With ground_channels = 1, forward also takes the branch's
-    grounding map G (B, g, g) in [0, 1] (grounding.py): with gate=True the fused tokens are
-    multiplied by G before the first convolution (a patch the phrase does not point at passes no
-    fused feature); G, upsampled, is concatenated beside the detail map (with gate=False, the
-    default, only this)."""
+    grounding map G (B, g, g) in [0, 1] (grounding.py), which, upsampled, is concatenated beside
+    the detail map."""
 
     def __init__(self, dim: int, grid: int, image_size: int, channels: int = 16,
-                 detail_channels: int = 16, ground_channels: int = 0, gate: bool = False) -> None:
+                 detail_channels: int = 16, ground_channels: int = 0) -> None:
         super().__init__()
         self.grid, self.image_size = grid, image_size
         self.c = channels
         self.ground_channels = ground_channels
-        self.gate = gate
         self.conv1 = nn.Conv2d(dim, channels, 1)
         self.conv2 = nn.Conv2d(channels + detail_channels + ground_channels, channels, 1)
         self.conv3 = nn.Conv2d(channels, channels, 1)
@@ -134,8 +130,6 @@ class CUNDecoder(nn.Module):
             raise ValueError(f"CUNDecoder: built with ground_channels={self.ground_channels}, "
                              f"called {'with' if ground is not None else 'without'} a grounding map")
         x = f_hat[:, 1:].transpose(1, 2).reshape(b, d, self.grid, self.grid)   # (B, D, g, g)
-        if ground is not None and self.gate:
-            x = x * ground.unsqueeze(1)             # the fused tokens count only where G points
         x = F.gelu(self.conv1(x))
         x = F.interpolate(x, size=detail.shape[-2:], mode="bilinear", align_corners=False)
         extra = [detail]

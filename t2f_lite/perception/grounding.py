@@ -1,6 +1,6 @@
 """Phrase grounding maps: the backbone's own answer to "where is the <part>?", handed to the heatmap
-decoders (a stated addition to the paper's section III-C; config keys "grounding", "gate",
-"grounding_loss", "grounding_parts", "prior").
+decoders (a stated addition to the paper's section III-C; config keys "grounding",
+"grounding_loss", "grounding_parts", "prior": on in the shipped checkpoints and train's defaults).
 
 SigLIP-lite is pretrained (pretrain.py) with a dense patch-phrase term: the caption "the left sleeve
 of the T-shirt" scores high against the patches around the left sleeve (encoder.dense_phrase_loss).
@@ -15,8 +15,7 @@ The grounding map reuses the pretrained patch-phrase score:
                        (B, g, g), one map per branch (pick, place)
 
 Each CUN decoder reads its branch's map as one more input channel at 56 x 56 (decoder.CUNDecoder,
-`ground_channels`); with "gate" the fused tokens are also multiplied by G before the decoder (off by
-default: docs/experiments.md). The verb ("grasp", "put it on") is dropped because the pretraining captions
+`ground_channels`). The verb ("grasp", "put it on") is dropped because the pretraining captions
 describe parts and never contain one; words of unseen wording are [UNK] and dropped too.
 
 G runs through the model's own encoder, DoRA adapters included, so training the adapters for the
@@ -24,7 +23,7 @@ heatmaps alone moves G off the parts. `grounding_loss` (training/losses.py, weig
 "grounding_loss", default 1) keeps G on the demonstration's pick / place patches: the pretraining's
 dense term, applied to the training instructions' noun phrases.
 
-The grounding prior (config "prior" w, `train --prior W`, default 0 = off; model.grounding_prior):
+The grounding prior (config "prior" w, `train --prior W`, default 4; model.grounding_prior):
 the decoders' logits get w * log G added (G upsampled to the image, floored at 1e-4), so the heatmap
 is the product of two experts, sigmoid(heatmap) ~ sigmoid(decoder) * G^w: G says which part, the
 decoder which pixel.
@@ -32,7 +31,7 @@ Why it composes where the channel does not: in training, wherever G is low (the 
 "the right sleeve") the product is low whatever the decoder says, so the BCE no longer teaches the
 decoder to suppress the other sleeve; the shortcut "sleeve -> the right one" is explained away by G
 instead of being learnt. The part grounding loss (config "grounding_parts" k, `--grounding-parts K`,
-default 0; losses.part_grounding_loss) keeps the pretraining's dense term on while the adapters
+default 3; losses.part_grounding_loss) keeps the pretraining's dense term on while the adapters
 train: k other keypoints per image, in seen part captions, against their patches, so that G stays
 right for phrases no training step uses ("the left sleeve"). A larger prior weight composes better
 and fits the seen tasks more slowly: G is a 16-px grid, so a strong prior pulls the argmax towards
@@ -40,7 +39,8 @@ patch centres until the decoder compensates.
 What G cannot do: two parts about one patch apart (TF's unseen place, "the right waist" of the
 trousers folded lengthwise, beside the left one) get one peak between them.
 
-The measured runs of every option (the map channel, the gate, the losses, the prior): docs/experiments.md.
+The measured runs of every variant (the map channel, a gate tried and dropped, the losses, the prior
+weights): docs/experiments.md.
 
 Shapes: B batch, T tokens, P = g * g patches, E the embedding width.
 """

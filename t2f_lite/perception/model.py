@@ -28,20 +28,19 @@ from t2f_lite.perception.decoder import CUNDecoder, DetailStem, action_pixel
 from t2f_lite.perception.encoder import EncoderConfig, SigLIPLite, batch_rgbd, tokenize_batch
 from t2f_lite.perception.fusion import Fusion
 from t2f_lite.perception.grounding import caption_word_mask, grounding_map, phrase_ids
-from t2f_lite.perception.peft import inject_adapters, trainable_parameters
+from t2f_lite.perception.peft import inject_adapters, remove_adapters, trainable_parameters
 from t2f_lite.sim.camera import CAMERA_HEIGHT_M
 
 FORMAT = "t2f_lite.perception/1"
 ASSETS = Path(__file__).resolve().parents[1] / "assets"
 CHECKPOINTS = {"benchmark": ASSETS / "benchmark.pt", "full": ASSETS / "full.pt"}
 DEFAULT_CHECKPOINT = "full"        # what run, demo and predict use; evaluate uses "benchmark"
+# the architecture and training signals of the shipped checkpoints (tests/test_model.py checks that
+# DEFAULT_CONFIG is the benchmark checkpoint's config): `train` with no option trains this model
 DEFAULT_CONFIG = {"encoder": EncoderConfig().to_dict(), "peft": "dora", "r": 4, "alpha": 8.0,
                   "fusion": "cross", "d_h": 16, "channels": 16, "context": 5, "grounding": True,
-                  "gate": False, "grounding_loss": 1.0, "grounding_parts": 0, "prior": 0.0,
-                  "mirror_detail": False, "occluders": 0.0, "augment": 0.0}
-# what a checkpoint that has no such config key was trained with (load_model, train.init_config)
-LEGACY_DEFAULTS = {"context": 0, "grounding": False, "grounding_parts": 0, "prior": 0.0,
-                   "mirror_detail": False, "occluders": 0.0, "augment": 0.0}
+                  "grounding_loss": 1.0, "grounding_parts": 3, "prior": 4.0, "mirror_detail": True}
+DEFAULT_BACKBONE = "benchmark"     # train's encoder: the frozen SigLIP-lite inside this checkpoint
 PRIOR_FLOOR = 1e-4          # log G is clamped at log(1e-4): the prior can lower a logit by <= 9.2 * prior
 
 
@@ -52,7 +51,7 @@ def segment_masks(ids: torch.Tensor, and_id: int) -> tuple[torch.Tensor, torch.T
     if not bool(is_and.any(1).all()):
         raise ValueError("an instruction has no 'and' token separating the pick and place phrases")
     first = is_and.int().argmax(1, keepdim=True)                     # (B, 1)
-    pos = torch.arange(ids.shape[1]).unsqueeze(0)
+    pos = torch.arange(ids.shape[1], device=ids.device).unsqueeze(0)
     valid = ids != 0
     return valid & (pos < first), valid & (pos > first)
 
@@ -89,20 +88,18 @@ class PerceptionModel(nn.Module):
                              "another language.py?)")
         self.and_id = self.vocab.index(L.AND)
         self.fusion = Fusion(enc.dim, config["d_h"], config["fusion"])
-        self.detail = DetailStem(4, config["channels"], config.get("context", 0),
-                                 bool(config.get("mirror_detail", False)))
-        self.grounding = bool(config.get("grounding", False))
-        self.prior = float(config.get("prior", 0.0))
+        self.detail = DetailStem(4, config["channels"], config["context"], bool(config["mirror_detail"]))
+        self.grounding = bool(config["grounding"])
+        self.prior = float(config["prior"])
         if self.prior < 0 or not np.isfinite(self.prior):
             raise ValueError(f"config 'prior' must be a finite weight >= 0, got {config.get('prior')!r}")
         if self.prior > 0 and not self.grounding:
             raise ValueError("config 'prior' > 0 needs the grounding maps (config 'grounding': True)")
         g = int(self.grounding)
-        gate = bool(config.get("gate", False))
         self.pick_decoder = CUNDecoder(enc.dim, self.encoder.grid, enc.image_size, config["channels"],
-                                       config["channels"], g, gate)
+                                       config["channels"], g)
         self.place_decoder = CUNDecoder(enc.dim, self.encoder.grid, enc.image_size, config["channels"],
-                                        config["channels"], g, gate)
+                                        config["channels"], g)
         self.register_buffer("caption_words", caption_word_mask(self.vocab), persistent=False)
 
     def features(self, x: torch.Tensor, ids: torch.Tensor, return_weights: bool = False):
@@ -193,16 +190,21 @@ def load_model(checkpoint: str | os.PathLike | None = None) -> PerceptionModel:
     ckpt = load_torch(path)
     if not isinstance(ckpt, dict) or ckpt.get("format") != FORMAT:
         raise ValueError(f"{path} is not a t2f_lite perception checkpoint (expected format {FORMAT!r})")
-    # checkpoints written before the context blocks / grounding maps / prior / mirror option existed
-    # have no "context" / "grounding" / "grounding_parts" / "prior" / "mirror_detail" key: a 12-px
-    # stem, no grounding maps, no part grounding loss, no prior, kernels as trained
     config, state = ckpt.get("config"), ckpt.get("state_dict")
     if not isinstance(config, dict) or not isinstance(state, dict) or \
             not all(isinstance(v, torch.Tensor) for v in state.values()):
         raise ValueError(f"checkpoint {path} is damaged: it needs a 'config' dict and a 'state_dict' of "
                          f"tensors (python -m t2f_lite train writes both)")
+    missing = sorted(set(DEFAULT_CONFIG) - set(config))
+    if missing:
+        raise ValueError(f"checkpoint {path} has an incomplete config: no {', '.join(missing)} (a checkpoint "
+                         f"needs every key of DEFAULT_CONFIG: {', '.join(DEFAULT_CONFIG)})")
+    unknown = sorted(set(config) - set(DEFAULT_CONFIG) - {"vocab"})
+    if unknown:
+        raise ValueError(f"checkpoint {path} has config keys this version does not know: {', '.join(unknown)} "
+                         f"(allowed: {', '.join(DEFAULT_CONFIG)}, vocab)")
     try:
-        model = build_model({**LEGACY_DEFAULTS, **config})
+        model = build_model(config)
     except (TypeError, ValueError, RuntimeError, KeyError) as exc:
         raise ValueError(f"checkpoint {path} has a config this version cannot build: "
                          f"{type(exc).__name__}: {str(exc)[:200]}") from None
@@ -228,6 +230,16 @@ def cached_model(checkpoint: str | os.PathLike | None = None) -> PerceptionModel
     if key not in _CACHE:
         _CACHE[key] = load_model(checkpoint)
     return _CACHE[key]
+
+
+def frozen_backbone(checkpoint: str | os.PathLike | None = DEFAULT_BACKBONE) -> tuple[dict, dict]:
+    """(encoder config, SigLIP-lite state dict) of a perception checkpoint's frozen encoder, the
+    backbone it was trained from (section III-C: the pretrained encoder stays frozen; only the DoRA
+    adapters on top of it train): the checkpoint's encoder with its adapters removed
+    (peft.remove_adapters), in the format pretrain.load_backbone returns. train's default
+    backbone is the benchmark checkpoint's (DEFAULT_BACKBONE); the full checkpoint shares it."""
+    encoder = remove_adapters(load_model(checkpoint).encoder)
+    return encoder.cfg.to_dict(), {k: v.detach().clone() for k, v in encoder.state_dict().items()}
 
 
 def _check_inputs(model: PerceptionModel, rgb, depth, instruction) -> None:
@@ -263,11 +275,12 @@ def predict(model: PerceptionModel | str | os.PathLike | None, rgb: np.ndarray, 
         model = cached_model(model)
     _check_inputs(model, rgb, depth, instruction)
     model.eval()
-    x = batch_rgbd(rgb[None], depth[None])
+    dev = next(model.parameters()).device
+    x = batch_rgbd(rgb[None], depth[None]).to(dev)
     ids = tokenize_batch([instruction], model.vocab, model.encoder.cfg.max_len)
-    ids = ids[:, :max(1, int((ids != 0).sum()))]   # drop the trailing [PAD] columns: masked anyway
+    ids = ids[:, :max(1, int((ids != 0).sum()))].to(dev)   # drop the trailing [PAD] columns: masked anyway
     lp, lq = model(x, ids)
-    hp, hq = torch.sigmoid(lp), torch.sigmoid(lq)
+    hp, hq = torch.sigmoid(lp).cpu(), torch.sigmoid(lq).cpu()
     pick, place = action_pixel(hp)[0], action_pixel(hq)[0]
     return {"pick": (float(pick[0]), float(pick[1])), "place": (float(place[0]), float(place[1])),
             "heat_pick": hp[0].numpy(), "heat_place": hq[0].numpy()}

@@ -378,6 +378,19 @@ def inject_adapters(model: nn.Module, kind: str = "dora", r: int = 4, alpha: flo
     return model
 
 
+def remove_adapters(model: nn.Module) -> nn.Module:
+    """The inverse of inject_adapters on an unmerged model: every adapter is replaced, in place, by
+    its frozen base nn.Linear, so the model is the backbone it was built from (its state dict has
+    the keys the backbone had). Returns `model`; a merged adapter raises a ValueError (its base
+    weight holds the merged update)."""
+    for name, layer in _adapters(model):
+        if layer.merged:
+            raise ValueError(f"remove_adapters: {name} is merged; unmerge it first")
+        parent_name, _, child_name = name.rpartition(".")
+        setattr(model.get_submodule(parent_name) if parent_name else model, child_name, layer.base)
+    return model
+
+
 def trainable_parameters(model: nn.Module) -> tuple[int, int]:
     """(trainable, total) parameter counts (shared parameters counted once)."""
     trainable = total = 0

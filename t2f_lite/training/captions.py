@@ -71,17 +71,3 @@ def extra_keypoints(garments: list[str], pick_parts: list[str], place_parts: lis
         names.append([kp[others[j]] for j in pick])
         uv[i] = keypoints[i, [others[j] for j in pick]]
     return names, uv
-
-
-def random_parts(garments: list[str], keypoints: np.ndarray, rng: np.random.Generator
-                 ) -> tuple[list[str], list[str], np.ndarray]:
-    """For outcome images (no step of their own): two named keypoints per image drawn at random, in
-    the pick / place caption slots. keypoints (B, N_KEYPOINTS, 2) -> (B names, B names, (B, 2, 2))."""
-    ps, qs, uv = [], [], np.empty((len(garments), 2, 2), np.float32)
-    for i, g in enumerate(garments):
-        kp = keypoint_names(g)
-        a, b = rng.choice(len(kp), size=2, replace=False)
-        ps.append(kp[a])
-        qs.append(kp[b])
-        uv[i] = keypoints[i, [a, b]]
-    return ps, qs, uv

@@ -37,7 +37,7 @@ def gaussian_batch(uv: torch.Tensor, size: int, sigma: float | None = None) -> t
 def map_bce(encoder, g: torch.Tensor, uv) -> torch.Tensor:
     """The BCE, averaged over maps and patches, of grounding maps g (N, grid, grid) or (N, P) against
     the pretraining's soft patch labels (encoder.patch_targets) at pixels uv (N, 2)."""
-    target = patch_targets(torch.as_tensor(np.asarray(uv, np.float32)), encoder.grid, encoder.cfg.patch)
+    target = patch_targets(torch.as_tensor(np.asarray(uv, np.float32)), encoder.grid, encoder.cfg.patch).to(g.device)
     return F.binary_cross_entropy(g.flatten(1).clamp(1e-6, 1 - 1e-6), target)
 
 
@@ -49,20 +49,17 @@ def grounding_loss(model, ground: dict, pick: np.ndarray, place: np.ndarray) -> 
 
 
 def part_grounding_loss(model, patches: torch.Tensor, demos: dict, idx: np.ndarray, k: int,
-                        rng: np.random.Generator, keypoints: np.ndarray | None = None) -> torch.Tensor:
+                        rng: np.random.Generator) -> torch.Tensor:
     """The pretraining's dense term kept on while the adapters train (config "grounding_parts" k):
     per image k named keypoints other than its pick and place parts (captions.extra_keypoints), each
     in a seen part caption (captions.part_caption), scored against the image's patches (B, P, D)
     (grounding.grounding_map) -> map_bce at the keypoints' pixels. It keeps
-    G right for phrases no training step uses, e.g. "the left sleeve" (the stated pretraining choice).
-    keypoints (B, K, 2): the images' keypoint pixels when the batch moved them (augment.py; default
-    demos["keypoints"][idx])."""
+    G right for phrases no training step uses, e.g. "the left sleeve" (the stated pretraining choice)."""
     gs = [demos["garment"][i] for i in idx]
-    keypoints = demos["keypoints"][idx] if keypoints is None else keypoints
     names, uv = extra_keypoints(gs, [demos["pick_part"][i] for i in idx],
-                                [demos["place_part"][i] for i in idx], keypoints, k, rng)
+                                [demos["place_part"][i] for i in idx], demos["keypoints"][idx], k, rng)
     nouns = [garment_noun(g, rng) for g in gs]
     captions = [part_caption(names[i][j], nouns[i], rng) for j in range(k) for i in range(len(gs))]
-    pids = tokenize_batch(captions, model.vocab, model.encoder.cfg.max_len)       # (k B, T): phrase j B + i
+    pids = tokenize_batch(captions, model.vocab, model.encoder.cfg.max_len).to(patches.device)  # (k B, T)
     g = grounding_map(model.encoder, patches, pids)                                # (k B, g, g)
     return map_bce(model.encoder, g, uv.transpose(1, 0, 2).reshape(-1, 2))

@@ -1,8 +1,12 @@
 """What every training run of section III-E shares: the checks of its numeric options, its progress
-bar, and the float32 denormal flush of the training loop (train.run, pretrain.run, ablate)."""
+bar, the float32 denormal flush of the training loop (train.run, pretrain.run, ablate), and the
+`--device` option of train, evaluate, demo and bench model (resolve_device)."""
 from __future__ import annotations
 
 import contextlib
+import os
+import resource
+import sys
 
 import numpy as np
 import torch
@@ -28,20 +32,48 @@ def flushed_denormals():
             torch.set_flush_denormal(False)
 
 
-def check_run_options(*, steps: int | None = None, minutes: float | None = None, batch: int = 1,
-                      lr: float = 0.0, save_every: int = 1, threads: int = 1, seed: int = 0) -> None:
+def check_run_options(*, steps: int = 1, batch: int = 1, lr: float = 0.0, save_every: int = 1,
+                      threads: int = 1, seed: int = 0) -> None:
     """The numeric options of a training or pretraining run (train.run, pretrain.run, ablate),
-    checked before any work: steps (or None), batch, save_every, threads integers >= 1, minutes > 0
-    (or None), lr finite >= 0, seed an integer >= 0. A ValueError names the option."""
+    checked before any work: steps, batch, save_every, threads integers >= 1, lr finite >= 0, seed an
+    integer >= 0. A ValueError names the option."""
     for name, v in (("steps", steps), ("batch", batch), ("save-every", save_every), ("threads", threads)):
-        if v is None and name == "steps":
-            continue
         if not isinstance(v, (int, np.integer)) or isinstance(v, bool) or v < 1:
             raise ValueError(f"{name} must be an integer >= 1, got {v!r}")
-    if minutes is not None and not (isinstance(minutes, (int, float)) and np.isfinite(minutes)
-                                    and minutes > 0):
-        raise ValueError(f"minutes must be a number > 0, got {minutes!r}")
     if not (isinstance(lr, (int, float)) and np.isfinite(lr) and lr >= 0):
         raise ValueError(f"lr must be a finite number >= 0, got {lr!r}")
     if not isinstance(seed, (int, np.integer)) or isinstance(seed, bool) or seed < 0:
         raise ValueError(f"seed must be an integer >= 0, got {seed!r}")
+
+
+DEVICES = ("auto", "cpu", "cuda")
+
+
+def resolve_device(device: str = "cpu") -> torch.device:
+    """The torch device of a `--device` option: "cpu", "cuda", or "auto" (cuda when torch sees a
+    CUDA device, else cpu). "cuda" on a machine without one, or any other name, raises a ValueError
+    that says what is available."""
+    if device not in DEVICES:
+        raise ValueError(f"device must be one of {', '.join(DEVICES)}, got {device!r}")
+    if device == "auto":
+        device = "cuda" if torch.cuda.is_available() else "cpu"
+    if device == "cuda" and not torch.cuda.is_available():
+        raise ValueError("--device cuda: this torch sees no CUDA device (torch.cuda.is_available() is False; "
+                         f"torch {torch.__version__}); use --device cpu or auto")
+    return torch.device(device)
+
+
+def peak_rss_mb() -> float:
+    """This process's peak resident memory so far, in MB (getrusage's ru_maxrss: KiB on Linux,
+    bytes on macOS)."""
+    peak = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss
+    return peak / (1024 * 1024) if sys.platform == "darwin" else peak / 1024
+
+
+def default_threads() -> int:
+    """The torch threads of a training command: T2F_THREADS (set by `python -m t2f_lite --threads N`),
+    else 2."""
+    text = os.environ.get("T2F_THREADS", "2")
+    if not text.isdigit() or int(text) < 1:
+        raise ValueError(f"T2F_THREADS must be an integer >= 1, got {text!r}")
+    return int(text)

@@ -2,30 +2,29 @@
 default) + fusion + CUN decoders, Adam, the BCE heatmap loss of eq. 14 (losses.py). The command line
 is `python -m t2f_lite train` (commands/train.py); measured runs: docs/experiments.md.
 
-- Data: training demonstrations of dataset.py (seen tasks, seen wording) in memory (demos.py).
+- Data: training demonstrations of dataset.py (seen tasks, seen wording), their images packed in
+  memory (demos.py).
   Each step re-draws every instruction in SEEN wording from the demonstration's (pick part, place
   part, garment) (language.instruction(..., "seen")): more seen phrasings per image, same tasks.
   Word dropout: each word other than "and" becomes [UNK] with probability 0.1, so the model learns
   to ground an instruction from the words it knows (unseen words are [UNK] at test time).
-  With the config's "occluders" p a training image gets a random flap (occluders.py), with its
-  "augment" p a random rotation of up to 5 degrees and shift of up to 5 px, labels moved with it
-  (augment.py).
 - Loss: eq. 14 (losses.heatmap_loss) plus, for models with grounding maps, losses.grounding_loss
   times the config's "grounding_loss" weight (default 1): the BCE of the maps G_pick / G_place
   against the soft patch labels at the pick / place pixels, which keeps the maps grounded while the
-  DoRA adapters train, and, with "grounding_parts" k (default 0), the same for k other named
+  DoRA adapters train, and, with "grounding_parts" k (default 3), the same for k other named
   keypoints of each image in seen part captions (losses.part_grounding_loss). With the config's
-  "prior" w (default 0) the heatmap logits include w log G (model.grounding_prior; grounding.py).
+  "prior" w (default 4) the heatmap logits include w log G (model.grounding_prior; grounding.py).
+  The defaults (model.DEFAULT_CONFIG) are the shipped checkpoints' configuration.
 - Optimiser: Adam, lr 1e-3 (the paper: 1e-4 for 100 epochs on a GPU; a CPU budget of minutes needs
-  a larger step), batch 16 as in the paper, a 50-step warm-up, cosine decay over the run (by step
-  with a step budget, by wall-clock time with a minutes budget).
+  a larger step), batch 16 as in the paper, a 50-step warm-up, cosine decay over the step budget.
 - Checkpoint: `out` is a model checkpoint (model.save_model) plus a "train_state" entry (optimizer,
   step, history), written atomically every `save_every` steps and at the end; running again with the
-  same `out` resumes it (bit for bit with a step budget; tested). Resuming with another budget
-  continues on the cosine schedule of the new total, which makes a different run from one given that
-  total from the start. With a step budget the run is deterministic on CPU for a seed (batches come
-  from numpy generators seeded by (seed, step)); a minutes budget stops at a time, so its step count
-  depends on the machine.
+  same `out` resumes it (bit for bit; tested). Resuming with another budget continues on the cosine
+  schedule of the new total, which makes a different run from one given that total from the start.
+  The run is deterministic on CPU for a seed and thread count (batches come from numpy generators
+  seeded by (seed, step)).
+- Device: "cpu", "cuda" or "auto" (cuda when torch sees one; options.resolve_device); the
+  checkpoint is written with CPU tensors either way.
 - Fine-tuning (`init`): start from a perception checkpoint's weights instead of a backbone;
   init_config keeps its architecture (ARCH_KEYS) and takes this run's options TUNE_KEYS, none of
   which changes a parameter's shape.
@@ -44,21 +43,13 @@ from t2f_lite.data import language as L
 from t2f_lite.data.dataset import BENCHMARK_SPLITS, TRAIN_SPLITS, check_train_split
 from t2f_lite.io import load_torch
 from t2f_lite.perception.encoder import batch_rgbd, tokenize_batch
-from t2f_lite.perception.model import (
-    DEFAULT_CONFIG,
-    FORMAT,
-    LEGACY_DEFAULTS,
-    build_model,
-    save_model,
-    trainable_fraction,
-)
+from t2f_lite.perception.model import DEFAULT_CONFIG, FORMAT, build_model, save_model, trainable_fraction
 from t2f_lite.sim.garments import GARMENT_KINDS, keypoint_names
-from t2f_lite.training.augment import augment_batch
 from t2f_lite.training.losses import gaussian_batch, grounding_loss, heatmap_loss, part_grounding_loss
-from t2f_lite.training.occluders import occlude_batch
-from t2f_lite.training.options import check_run_options, flushed_denormals, progress_bar
+from t2f_lite.training.options import check_run_options, flushed_denormals, progress_bar, resolve_device
 
 UNK_PROB = 0.1
+QUICK_DEMOS, QUICK_STEPS = 3000, 1500     # the quick recipe's data and budget: train's defaults (recipes.py)
 KINDS = {"benchmark": BENCHMARK_SPLITS, "full": TRAIN_SPLITS}      # a checkpoint kind -> the splits it reads
 
 
@@ -81,40 +72,32 @@ def word_dropout(ids: torch.Tensor, and_id: int, p: float, rng: np.random.Genera
 
 def make_batch(model, demos: dict, idx: np.ndarray, rng: np.random.Generator, unk_prob: float = UNK_PROB,
                resample: bool = True):
-    """(x (B, 4, H, W), ids (B, T), gt_pick (B, H, W), gt_place (B, H, W), labels) of demonstrations
-    idx, with the config's image options (occluders, then the spatial augmentation); labels
-    {"pick", "place" (B, 2), "keypoints" (B, K, 2) or None}: the pixels as they are in the images."""
-    rgb, depth = occlude_batch(demos["rgb"][idx], demos["depth"][idx], [demos["garment"][i] for i in idx],
-                               demos["pick"][idx], float(model.config.get("occluders", 0.0)), rng)
-    rgb, depth, pick, place, keypoints = augment_batch(
-        rgb, depth, demos["pick"][idx], demos["place"][idx],
-        demos["keypoints"][idx] if "keypoints" in demos else None, float(model.config.get("augment", 0.0)), rng)
-    x = batch_rgbd(rgb, depth)
+    """(x (B, 4, H, W), ids (B, T), gt_pick (B, H, W), gt_place (B, H, W)) of demonstrations idx
+    (CPU tensors; the Gaussian targets of eq. 14 at the pick and place pixels)."""
+    x = batch_rgbd(demos["rgb"][idx], demos["depth"][idx])
     texts = batch_instructions(demos, idx, rng, resample)
     ids = word_dropout(tokenize_batch(texts, model.vocab, model.encoder.cfg.max_len), model.and_id,
                        unk_prob, rng)
     size = x.shape[-1]
-    return (x, ids, gaussian_batch(torch.from_numpy(pick), size), gaussian_batch(torch.from_numpy(place), size),
-            {"pick": pick, "place": place, "keypoints": keypoints})
+    return (x, ids, gaussian_batch(torch.from_numpy(demos["pick"][idx]), size),
+            gaussian_batch(torch.from_numpy(demos["place"][idx]), size))
 
 
 @flushed_denormals()
 def run(demos: dict, out: str | os.PathLike, config: dict | None = None, backbone: dict | None = None,
-        steps: int | None = None, minutes: float | None = None, seed: int = 0, batch: int = 16,
-        lr: float = 1e-3, save_every: int = 200, progress: bool = True, threads: int = 2,
-        meta: dict | None = None, init: dict | None = None, kind: str = "benchmark"):
+        steps: int = QUICK_STEPS, seed: int = 0, batch: int = 16, lr: float = 1e-3, save_every: int = 200,
+        progress: bool = True, threads: int = 2, meta: dict | None = None, init: dict | None = None,
+        kind: str = "benchmark", device: str = "cpu"):
     """Train (or resume) a perception model on in-memory demonstrations; returns the model.
 
     config: DEFAULT_CONFIG overrides (peft, fusion, encoder sizes); backbone: a SigLIP-lite state dict
     (None: a random frozen encoder); init: a perception model state dict to start from (fine-tuning,
-    init_config builds the matching config; a resumed run ignores it). Stops after `steps` or
-    `minutes`, whichever comes first. kind: "benchmark" (the default: only the train split, no
+    init_config builds the matching config; a resumed run ignores it). Trains `steps` steps (the
+    default: the quick recipe's budget). kind: "benchmark" (the default: only the train split, no
     unseen-task combination) or "full" (the train, full and open splits: every sub-task the planner
-    can write); recorded in the checkpoint's meta."""
-    if steps is None and minutes is None:
-        raise ValueError("give steps or minutes (or both: whichever ends first)")
-    check_run_options(steps=steps, minutes=minutes, batch=batch, lr=lr, save_every=save_every,
-                      threads=threads, seed=seed)
+    can write); recorded in the checkpoint's meta. device: "cpu", "cuda" or "auto"."""
+    check_run_options(steps=steps, batch=batch, lr=lr, save_every=save_every, threads=threads, seed=seed)
+    dev = resolve_device(device)
     if kind not in KINDS:
         raise ValueError(f"kind must be one of {', '.join(KINDS)}, got {kind!r}")
     check_train_split(demos, "training", KINDS[kind])
@@ -136,8 +119,7 @@ def run(demos: dict, out: str | os.PathLike, config: dict | None = None, backbon
         st = ck.get("train_state") if isinstance(ck, dict) else None
         if ck.get("format") != FORMAT or st is None:
             raise ValueError(f"{out} exists and is not a resumable training checkpoint; choose another --out")
-        # a key added since the run was saved (LEGACY_DEFAULTS, e.g. "occluders") has its old value
-        if {**LEGACY_DEFAULTS, **ck["config"]} != model.config or st["seed"] != seed:
+        if ck["config"] != model.config or st["seed"] != seed:
             raise ValueError(f"{out} was trained with another config or seed; choose another --out")
         model.load_state_dict(ck["state_dict"])
         opt.load_state_dict(st["optimizer"])
@@ -154,36 +136,25 @@ def run(demos: dict, out: str | os.PathLike, config: dict | None = None, backbon
         save_model(model, out, m, {"train_state": {"optimizer": opt.state_dict(), "step": step, "seed": seed,
                                                    "elapsed_s": time.perf_counter() - t0, "history": history}})
 
-    def fraction() -> float:
-        if steps is not None:
-            return step / steps
-        return (time.perf_counter() - t0) / (60 * minutes)
-
-    g_weight = float(model.config.get("grounding_loss", 0.0))
-    n_parts = int(model.config.get("grounding_parts", 0))
+    g_weight = float(model.config["grounding_loss"])
+    n_parts = int(model.config["grounding_parts"])
     most = min(len(keypoint_names(k)) for k in GARMENT_KINDS) - 2      # keypoints besides pick and place
     if not 0 <= n_parts <= most:
         raise ValueError(f"config 'grounding_parts' must be between 0 and {most} (the named keypoints of the "
                          f"smallest garment besides the pick and place parts), got {n_parts}")
-    if n_parts > 0 and g_weight > 0 and model.grounding and "keypoints" not in demos:
-        raise ValueError("config 'grounding_parts' > 0 needs the keypoint pixels of the demonstrations, and "
-                         "these have none (a folder made before they were stored): regenerate it with "
-                         "`python -m t2f_lite dataset`, or train with --grounding-parts 0")
-    model.train()
-    while (steps is None or step < steps) and (minutes is None or time.perf_counter() - t0 < 60 * minutes):
-        f = min(max(fraction(), 0.0), 1.0)
+    model.to(dev).train()
+    while step < steps:
         for g in opt.param_groups:
-            g["lr"] = lr * min(1.0, (step + 1) / 50) * 0.5 * (1 + math.cos(math.pi * f))
+            g["lr"] = lr * min(1.0, (step + 1) / 50) * 0.5 * (1 + math.cos(math.pi * step / steps))
         rng = np.random.default_rng([seed, step, 2])
         idx = np.sort(rng.choice(n, size=min(batch, n), replace=False))
-        x, ids, gp, gq, labels = make_batch(model, demos, idx, rng)
+        x, ids, gp, gq = (t.to(dev) for t in make_batch(model, demos, idx, rng))
         lp, lq, ground = model(x, ids, return_grounding=True)
         loss = heatmap_loss(lp, lq, gp, gq)
         if ground is not None and g_weight > 0:
-            loss = loss + g_weight * grounding_loss(model, ground, labels["pick"], labels["place"])
+            loss = loss + g_weight * grounding_loss(model, ground, demos["pick"][idx], demos["place"][idx])
             if n_parts > 0:
-                loss = loss + g_weight * part_grounding_loss(model, ground["patches"], demos, idx, n_parts, rng,
-                                                             labels["keypoints"])
+                loss = loss + g_weight * part_grounding_loss(model, ground["patches"], demos, idx, n_parts, rng)
         opt.zero_grad(set_to_none=True)
         loss.backward()
         opt.step()
@@ -194,13 +165,14 @@ def run(demos: dict, out: str | os.PathLike, config: dict | None = None, backbon
         if step % save_every == 0:
             save()
     bar.close()
+    model.cpu()
     save()
     return model.eval()
 
 
-ARCH_KEYS = ("peft", "fusion", "grounding", "gate")     # what --init takes from its checkpoint
+ARCH_KEYS = ("peft", "fusion", "grounding")     # what --init takes from its checkpoint
 # what a fine-tuning run sets (none of them changes a parameter's shape)
-TUNE_KEYS = ("grounding_loss", "grounding_parts", "prior", "mirror_detail", "occluders", "augment")
+TUNE_KEYS = ("grounding_loss", "grounding_parts", "prior", "mirror_detail")
 
 
 def init_config(ckpt: dict, config: dict, path: str = "the init checkpoint") -> dict:
@@ -213,7 +185,7 @@ def init_config(ckpt: dict, config: dict, path: str = "the init checkpoint") -> 
         raise ValueError(f"{path} is not a t2f_lite perception checkpoint (expected format {FORMAT!r})")
     if not isinstance(ckpt.get("config"), dict) or not isinstance(ckpt.get("state_dict"), dict):
         raise ValueError(f"{path} is damaged: it needs a 'config' dict and a 'state_dict'")
-    base = {**LEGACY_DEFAULTS, **ckpt["config"]}          # as model.load_model
+    base = ckpt["config"]
     for k in ARCH_KEYS:
         if k in config and config[k] != base.get(k, DEFAULT_CONFIG[k]):
             raise ValueError(f"--init {path} has {k} = {base.get(k)!r}, but this run asks for "
