@@ -12,6 +12,7 @@ Files:
     dataset.py           `dataset`: expert demonstrations
     pretrain.py          `pretrain`: SigLIP-lite from scratch (section III-C)
     train.py             `train`: the perception module (section III-E)
+    recipe.py            `recipe NAME`: a checkpoint from nothing, then its evaluation (III-E, IV)
     ablate.py            `ablate`: tables II and III in miniature (section IV-E)
     bench.py             `bench NAME`: a benchmark of t2f_lite/bench/
     grade.py             `grade EXERCISE_DIR`: grade a student's exercise (t2f_lite/grading.py)

@@ -6,13 +6,13 @@ Files:
     train.py        frozen SigLIP-lite + adapters + fusion + decoders, Adam, the heatmap loss of eq. 14
     losses.py       eq. 14's heatmap BCE, and the grounding losses of the stated addition
     demos.py        expert demonstrations loaded into memory (folders, or records made on the fly)
-    augment.py      the spatial augmentation of the anchors (option "augment", default off)
-    occluders.py    flap occluders, an image augmentation (option "occluders", default off)
     diagnostics.py  pixel errors of a model's action pixels and grounding peaks on demonstrations
     options.py      what every training run shares: option checks, progress bar, denormal flush
+    recipes.py      every command that makes a checkpoint from nothing, then its evaluation
 
 Entry points:
     train.run(demos, out, config) (or `python -m t2f_lite train`), pretrain.run(demos, out)
     (or `python -m t2f_lite pretrain`), demos_from_records(records),
-    heatmap_loss(logit_pick, logit_place, gt_pick, gt_place)
+    heatmap_loss(logit_pick, logit_place, gt_pick, gt_place), recipes.run_recipe(name)
+    (or `python -m t2f_lite recipe quick|benchmark|full`)
 """
