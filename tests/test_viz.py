@@ -159,6 +159,17 @@ def test_webm_decodes_back(tmp_path, rgb):
     assert sorted(p.name for p in tmp_path.iterdir()) == ["v.webm"]
 
 
+def test_webm_writer_prints_nothing(tmp_path):
+    """OpenCV's FFMPEG backend says the tag VP90 is "not supported" for WebM on fd 2 and writes VP9
+    anyway: write_video keeps that line out of the process's stderr (a notebook's output)."""
+    code = ("import numpy as np; from t2f_lite.viz import images; "
+            f"images.write_video({str(tmp_path / 'q.webm')!r}, [np.zeros((16, 16, 3), np.uint8)] * 3, fps=3)")
+    proc = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=120)
+    assert proc.returncode == 0, proc.stderr
+    assert "FFMPEG" not in proc.stderr and "not supported" not in proc.stderr, proc.stderr
+    assert decode(tmp_path / "q.webm") == (3, (16, 16))
+
+
 def test_webm_plays_in_chromium_and_mp4v_does_not(tmp_path, rgb):
     frames = [np.roll(rgb, 4 * k, axis=1) for k in range(24)]
     path = images.write_video(tmp_path / "v.webm", frames, fps=12)

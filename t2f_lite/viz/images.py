@@ -11,7 +11,6 @@ from __future__ import annotations
 
 import math
 import os
-import sys
 from contextlib import contextmanager
 from pathlib import Path
 from typing import Iterator, Sequence
@@ -377,13 +376,14 @@ VIDEO_FOURCC = "VP90"   # VP9 in a WebM file: what Chromium (and so JupyterLab's
 def _quiet_stderr() -> Iterator[None]:
     """Silence the C-level stderr for a moment: OpenCV's FFMPEG backend prints that the tag 'VP90' is
     "not supported" for WebM and then writes VP9 anyway (it picks the codec by the file's format), a
-    line a student should not have to read in every notebook output."""
+    line a student should not have to read in every notebook output. The C library writes to file
+    descriptor 2 whatever sys.stderr is (a Jupyter kernel forwards that descriptor to the output)."""
+    fd = 2
     try:
-        fd = sys.stderr.fileno()
-    except (AttributeError, OSError, ValueError):
+        saved = os.dup(fd)
+    except OSError:
         yield
         return
-    saved = os.dup(fd)
     try:
         with open(os.devnull, "wb") as null:
             os.dup2(null.fileno(), fd)
