@@ -1,19 +1,21 @@
-"""ASR (algorithm 1, line 1): pocketsphinx with the command grammar (system/spoken.py), on commands
-synthesised by espeak-ng: the known commands with two voices at two speeds, and open commands (the
-project's open list, experiments/open_commands.jsonl, as far as the spoken grammar holds it) with two
-voices; the grammar's automaton; WAV reading, resampling and the errors."""
+"""ASR (algorithm 1, line 1): the bundled Whisper tiny.en (checked by SHA-256, loaded offline), the
+planner's words as its prompt, mending onto a command the planner plans, refusals that name what was
+heard, the short speech benchmark on espeak-ng voices, WAV reading, resampling and the errors."""
 from __future__ import annotations
 
+import io as stdio
+import json
 import os
 import shutil
+import socket
 import wave
 
 import numpy as np
 import pytest
 
 from t2f_lite.data import language
-from t2f_lite.experiments.planner_eval import read_open_commands
-from t2f_lite.planning.planner import PlanError, plan
+from t2f_lite.planning import grammar as G
+from t2f_lite.planning.planner import plan
 from t2f_lite.system import asr, spoken
 
 HAS_ESPEAK = shutil.which("espeak-ng") is not None
@@ -22,151 +24,152 @@ if IN_CI and not HAS_ESPEAK:        # CI installs it (.ci/run): a missing one mu
     raise RuntimeError("CI is set but espeak-ng is not installed: the ASR tests would be skipped")
 needs_espeak = pytest.mark.skipif(not HAS_ESPEAK, reason="espeak-ng is not installed (apt-get install "
                                   "espeak-ng; .ci/run installs it): no synthesised speech to test on")
-VOICES = ("en-us", "en-gb")
-SPEEDS = (150, 190)
 
 
-def test_grammar_holds_the_known_commands_and_open_ones():
-    cmds = asr.known_commands()
-    assert len(cmds) == len(set(cmds)) == len(language.commands("all"))
-    keys = {tuple(asr.spoken_words(c)) for c in cmds}
-    assert len(keys) == len(cmds)  # no two commands sound alike word for word
-    _, machine = asr._decoders(None)
-    for c in cmds:
-        assert spoken.accepts(machine, asr.spoken_words(c)), c
-    for c in ["fold the left sleeve of the t-shirt to the center", "fold both legs of the pants up to the waist",
-              "please bring the top left corner of the towel down to the bottom left corner",
-              "fold the towel in half from left to right then fold it in half from top to bottom",
-              "fold the left sleeve of the shirt in and then the right sleeve in after that fold the hem up "
-              "to the collar",
-              "fold the jacket", "wash the towel"]:
-        assert spoken.accepts(machine, c.split()), c
-    for c in ["fold the left sleeve of the towel in", "fold the t-shirt to", "fold the shirt in half from left"]:
-        assert not spoken.accepts(machine, c.split()), c
-    g = asr.grammar()
-    assert g.startswith("#JSGF V1.0;") and "fold the t-shirt" in g and "then" in g
-    assert asr.grammar(["Fold the T-shirt"]) == "#JSGF V1.0;\ngrammar commands;\npublic <command> = fold the t-shirt;\n"
+# --------------------------------------------------------------------------------------------------
+# the model: bundled, checked, offline
+
+def test_bundled_model_is_found_and_its_checksum_matches():
+    path = asr.check_model()
+    assert (path / "model.bin").is_file() and (path / "tokenizer.json").is_file()
+    assert asr.sha256(path / "model.bin") == asr.MODEL_SHA256
 
 
-def test_every_spoken_command_is_one_the_planner_plans():
-    """Sentences drawn from the open grammar (a seeded random walk) plan, or are refused only for a
-    fold the words allow but the cloth does not (a part onto itself, too many folds); the grammar's
-    refusals are refused; the transcript's spelling is the planner's."""
-    rng = np.random.default_rng(0)
-
-    def walk(e):
-        if isinstance(e, str):
-            return e.split()
-        op, *xs = e
-        if op == "seq":
-            return [w for x in xs for w in walk(x)]
-        if op == "any":
-            return walk(xs[int(rng.integers(len(xs)))])
-        if op == "opt":
-            return walk(xs[0]) if rng.random() < 0.5 else []
-        return [w for _ in range(int(rng.integers(3))) for w in walk(xs[0])]
-
-    planned = 0
-    for g in ("towel", "tshirt", "trousers"):
-        for _ in range(40):
-            text = asr._spelling(walk(spoken.open_command(g)))
-            try:
-                planned += bool(plan(text))
-            except PlanError as exc:  # a fold the words allow but the garment does not
-                reasons = ("onto itself", "at most", "could be any")
-                assert exc.refused and any(why in str(exc) for why in reasons), (text, exc)
-    assert planned >= 60, planned  # the rest fold a part onto itself ("from left to left")
-    for _ in range(10):
-        with pytest.raises(PlanError):
-            plan(asr._spelling(walk(spoken.refusals())))
-    assert asr._spelling(["fold", "the", "t-shirt"]) == "Fold the T-shirt"
+def test_a_different_or_missing_model_file_is_a_clear_error(tmp_path):
+    (tmp_path / "model.bin").write_bytes(b"not the model")
+    with pytest.raises(ValueError, match="SHA-256 .* not the .* recorded"):
+        asr.check_model(tmp_path)
+    with pytest.raises(FileNotFoundError, match="missing"):
+        asr.check_model(tmp_path / "nowhere")
 
 
-def test_automaton_accepts_exactly_the_expression_and_finds_near_sentences():
-    e = spoken.seq("fold the", spoken.any_("left", "right"), "sleeve", spoken.opt("in"),
-                   spoken.rep(spoken.seq("then", spoken.any_("up", "down"))))
-    machine = spoken.automaton(e)
-    for ok in ["fold the left sleeve", "fold the right sleeve in", "fold the left sleeve then up then down"]:
-        assert spoken.accepts(machine, ok.split()), ok
-    for bad in ["fold the sleeve", "fold the left sleeve then", "fold the left sleeve in in", ""]:
-        assert not spoken.accepts(machine, bad.split()), bad
-    near = spoken.near(machine, "fold the left sleeve then".split(), 1)
-    assert ("fold", "the", "left", "sleeve") in near and ("fold", "the", "left", "sleeve", "then", "up") in near
-    assert all(spoken.accepts(machine, s) for s in near)
-    assert spoken.prune(e, lambda w: w != "right") == spoken.seq(
-        "fold the", "left", "sleeve", spoken.opt("in"), spoken.rep(spoken.seq("then", spoken.any_("up", "down"))))
-    assert spoken.to_jsgf(e).endswith(
-        "public <command> = fold the ( left | right ) sleeve [ in ] ( then ( up | down ) )*;\n")
+def test_the_model_loads_and_decodes_without_the_network(monkeypatch):
+    def no_network(*args, **kwargs):
+        raise AssertionError("the recogniser tried to reach the network")
+
+    monkeypatch.setattr(socket.socket, "connect", no_network)
+    monkeypatch.setattr(socket, "create_connection", no_network)
+    asr.load_model.cache_clear()
+    model, tokenizer = asr.load_model(1)
+    assert os.environ.get("HF_HUB_OFFLINE") == "1" and not model.model.is_multilingual
+    got = asr.recognise(np.zeros(8000, np.int16))       # half a second of silence
+    assert got["command"] is None and got["audio"] is None
+    with pytest.raises(ValueError, match="threads"):
+        asr.load_model(0)
 
 
-@pytest.fixture(scope="module")
-def utterances(tmp_path_factory):
-    if not HAS_ESPEAK:
-        pytest.skip("espeak-ng is not installed")
-    d = tmp_path_factory.mktemp("speech")
-    out = []
-    for voice in VOICES:
-        for speed in SPEEDS:
-            for i, c in enumerate(asr.known_commands()):
-                out.append((voice, speed, c, asr.say(c, d / f"{voice}_{speed}_{i}.wav", voice, speed)))
-    return out
+# --------------------------------------------------------------------------------------------------
+# the planner's words
+
+def test_vocabulary_and_prompt_come_from_the_grammar():
+    vocab = spoken.vocabulary()
+    for group in (G.SIDES, G.NOUNS_SAID, G.PLURALS_SAID, G.QUANTIFIERS, *G.GARMENTS.values()):
+        for phrase in group:
+            assert set(G.words(phrase)) <= vocab, phrase
+    for _, c in language.commands("all"):
+        assert all(w in vocab for w in spoken.heard_words(c) if w.isalpha()), c
+    p = spoken.prompt()
+    for word in ("towel", "T-shirt", "trousers", "left", "right", "top", "bottom", "corner", "sleeve",
+                 "leg", "collar", "hem", "waist", "centre", "then", "half"):
+        assert word in p, word
+    examples = p.split(". ")[-1].rstrip(".").split(", then ")
+    assert len(examples) == 3
+    for e in examples:   # the prompt's example commands are commands the planner plans, one per garment
+        assert plan(e), e
+
+
+def test_near_words_cover_letters_sounds_plurals_numbers_and_run_together_words():
+    assert "left" in spoken.near("lift") and "right" in spoken.near("write")
+    assert "four" in spoken.near("for") and spoken.near("4")[0] == "four"
+    assert spoken.near("center")[0] == "centre" and "sleeves" in spoken.near("sleeve")
+    assert "of" in spoken.near("on") and "shirt in" in spoken.near("shorting")
+    assert spoken.near("left")[0] == "left"
+    assert spoken.sound("right") == spoken.sound("write") and spoken.sound("centre") == spoken.sound("center")
+    assert spoken.edit_distance("lift", "left") == 1 and spoken.edit_distance("", "abc") == 3
+
+
+def test_mends_come_fewest_edits_first_and_offer_of_before_the_garment():
+    words = spoken.heard_words("Fold the lift sleeve on the T-shirt to the centre.")
+    found = spoken.mends(words, 2)
+    assert found[0] == (words, [])
+    edits = [len(e) for _, e in found]
+    assert edits == sorted(edits)
+    texts = [spoken.sentence(w) for w, _ in found]
+    assert "Fold the left sleeve of the T-shirt to the centre" in texts
+    assert spoken.sentence(spoken.heard_words("fold the tee shirt, then fold it.")) == "Fold the tee shirt, then fold it"
+    assert spoken.sentence(["fold", "the", "tshirt", "."]) == "Fold the T-shirt"
+
+
+def test_choose_takes_what_was_heard_an_alternative_or_a_mend():
+    heard = asr.choose([("Fold the left sleeve of the T-shirt to the centre.", -0.1)])
+    assert heard["how"] == "heard" and heard["command"] == "Fold the left sleeve of the T-shirt to the centre"
+    assert heard["plan"] == plan(heard["command"])
+    alt = asr.choose([("Fold the same tab.", -0.1), ("Fold the T-shirt.", -0.2)])
+    assert alt["how"] == "alternative" and alt["command"] == "Fold the T-shirt" and alt["heard"] == "Fold the same tab."
+    mended = asr.choose([("Fold the lift sleeve of the T-shirt to the centre.", -0.1)])
+    assert mended["how"] == "mended" and ("lift", "left") in mended["edits"]
+    assert mended["plan"] == plan("Fold the left sleeve of the T-shirt to the centre")
+
+
+def test_what_names_another_action_or_garment_is_refused_as_heard_never_mended():
+    for text in ("Iron the towel.", "Fold the jacket.", "Wash the shirt."):
+        out = asr.choose([(text, -0.1)])
+        assert out["command"] is None and out["heard"] == text and out["reason"], text
+        assert text in asr.refusal(out, "x.wav") and "x.wav" in asr.refusal(out, "x.wav")
+    nothing = asr.choose([])
+    assert nothing["command"] is None and "heard nothing" in asr.refusal(nothing)
+
+
+def test_reading_cost_counts_the_words_the_grammar_cannot_place():
+    assert asr.reading_cost("Fold the left sleeve of the T-shirt to the centre") == 0
+    assert asr.reading_cost("Fold one leg of the trousers onto the other") == 0
+    assert asr.reading_cost("Fold the left sleeve on the T-shirt to the centre") == 1  # "on the T-shirt"
+    assert asr.reading_cost("Bring the bottom lift corner of the towel to the top right corner") == 1
+    assert asr.reading_cost("Fold the shorting half") >= 1
+
+
+# --------------------------------------------------------------------------------------------------
+# speech
+
+@needs_espeak
+def test_short_speech_benchmark_prints_one_line_per_voice_and_plans_as_typed():
+    """The bench's short version: 3 known and 3 open commands (spread over the lists), two espeak-ng
+    voices. Every one must plan the same sub-tasks as the typed command."""
+    from t2f_lite.bench import asr as bench
+
+    out = stdio.StringIO()
+    overall = bench.run(fast=True, out=out, misses=True)
+    lines = [json.loads(line) for line in out.getvalue().splitlines()]
+    assert [line["voice"] for line in lines] == list(bench.FAST_VOICES)
+    assert overall["utterances"] == 2 * 2 * bench.FAST_N and overall["voice"] == "all"
+    for key in ("exact_heard_pct", "exact_command_pct", "same_plan_pct", "s_per_utterance"):
+        assert key in overall and all(key in line for line in lines)
+    assert overall["same_plan_pct"] == 100.0, overall["misses"]
 
 
 @needs_espeak
-def test_recognition_rate_of_known_commands_two_voices_two_speeds(utterances):
-    """>= 90 % exact recognition over every known command x 2 voices x 2 speeds (140 utterances).
-
-    transcribe() returns recognise()["command"]; a hypothesis that did not reach the end of a
-    sentence may still be matched to a command ("partial"). The rate is asserted twice: for what
-    transcribe returns, and counting only complete decodes ("default" / "wide")."""
-    wrong, full = [], 0
-    for voice, speed, c, path in utterances:
-        out = asr.recognise(path)
-        if out["command"] != c:
-            wrong.append((voice, speed, c, out["command"], out["hypothesis"]))
-        elif out["pass"] in ("default", "wide"):
-            full += 1
-    n = len(utterances)
-    rate, full_rate = 1 - len(wrong) / n, full / n
-    print(f"ASR exact recognition: {n - len(wrong)}/{n} = {100 * rate:.1f} % "
-          f"(complete decodes only: {full}/{n} = {100 * full_rate:.1f} %)")
-    assert n == len(VOICES) * len(SPEEDS) * len(asr.known_commands()) == 140
-    assert rate >= 0.90, f"rate {100 * rate:.1f} %; misrecognised: {wrong}"
-    assert full_rate >= 0.90, f"complete-decode rate {100 * full_rate:.1f} %"
-
-
-def _same_words(a: str, b: str) -> bool:
-    """Word for word, British and American spelling alike (the recogniser writes "center")."""
-    return language.words(a.replace("centre", "center")) == language.words(b.replace("centre", "center"))
-
-
-def open_sample() -> list[str]:
-    """The open list's commands that the spoken grammar holds (experiments/open_commands.jsonl)."""
-    _, machine = asr._decoders(None)
-    rows = read_open_commands()
-    return [r["command"] for r in rows
-            if spoken.accepts(machine, asr.spoken_words(r["command"].replace("centre", "center")))]
+def test_recognise_keeps_what_was_heard_and_the_command(tmp_path):
+    wav = asr.say("Fold the top left corner of the towel to the bottom right corner", tmp_path / "a.wav",
+                  voice="en-gb-x-rp")
+    out = asr.recognise(wav)
+    assert out["audio"] == str(wav) and out["heard"] and out["hypotheses"][0] == out["heard"]
+    assert out["plan"] == plan("Fold the top left corner of the towel to the bottom right corner")
+    assert asr.transcribe(wav) == out["command"]
 
 
 @needs_espeak
-def test_recognition_rate_of_open_commands_two_voices(tmp_path):
-    """>= 90 % exact on every command of the project's open list that the spoken grammar holds
-    (31 of 100: single folds, directions, plural parts, sequences, refusals), each synthesised by
-    espeak-ng with two voices."""
-    sample = open_sample()
-    assert len(sample) >= 30
-    assert {r["kind"] for r in read_open_commands() if r["command"] in sample} == {
-        "single", "direction", "plural", "sequence", "refuse"}
-    wrong, n = [], 0
-    for voice in VOICES:
-        for i, c in enumerate(sample):
-            out = asr.recognise(asr.say(c, tmp_path / f"{voice}_{i}.wav", voice=voice))
-            n += 1
-            if out["command"] is None or not _same_words(out["command"], c):
-                wrong.append((voice, c, out["command"], out["pass"]))
-    rate = 1 - len(wrong) / n
-    print(f"ASR exact recognition of open commands: {n - len(wrong)}/{n} = {100 * rate:.1f} %")
-    assert rate >= 0.90, f"rate {100 * rate:.1f} %; misrecognised: {wrong}"
+def test_demo_says_prints_heard_and_command_before_it_runs_and_keeps_both(tmp_path, capsys):
+    from t2f_lite.commands import demo
+
+    rc = demo.main(["Fold the left sleeve of the T-shirt to the centre", "--say", "--out", str(tmp_path / "d"),
+                    "--policy", "oracle", "--no-html", "--json"])
+    lines = capsys.readouterr().out.splitlines()
+    assert rc == 0
+    assert lines[0].startswith("heard: ") and lines[1].startswith("command: ") and lines[2].startswith("plan (")
+    rec = json.loads((tmp_path / "d" / "episode.json").read_text())
+    assert rec["heard"] and rec["transcript"] and rec["input"].endswith("command.wav")
+    assert rec["speech"]["command"] == rec["transcript"]
+    assert rec["plan"] == plan("Fold the left sleeve of the T-shirt to the centre")
 
 
 def _write(path, x, rate, channels=1, width=2):
@@ -211,6 +214,10 @@ def test_missing_file_and_not_a_wav_give_clear_errors(tmp_path):
     _write(empty, np.zeros(0, "<i2"), 16000)
     with pytest.raises(ValueError, match="holds no audio"):
         asr.transcribe(empty)
+    long = tmp_path / "long.wav"
+    _write(long, np.zeros(16000 * 31, "<i2"), 16000)
+    with pytest.raises(ValueError, match="must be shorter"):
+        asr.transcribe(long)
 
 
 def test_truncated_wav_is_a_clear_error_or_loses_its_partial_frame(tmp_path):
@@ -228,7 +235,7 @@ def test_truncated_wav_is_a_clear_error_or_loses_its_partial_frame(tmp_path):
 def test_silence_recognises_no_command(tmp_path):
     p = tmp_path / "quiet.wav"
     _write(p, np.zeros(16000, "<i2"), 16000)
-    with pytest.raises(ValueError, match="no known command recognised"):
+    with pytest.raises(ValueError, match="no command the planner can plan was recognised"):
         asr.transcribe(p)
 
 

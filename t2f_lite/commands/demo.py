@@ -1,5 +1,9 @@
 """`python -m t2f_lite demo "Fold the T-shirt"`: the whole system on one command (algorithm 1,
-system/pipeline.py); writes the episode folder."""
+system/pipeline.py); writes the episode folder.
+
+Speech (--audio F.wav, or --say: espeak-ng speaks the command first): before anything moves the
+demo prints what the recogniser heard, the command it will run (and how it was chosen: as heard,
+an alternative of the decoder, or mended words) and its plan; the episode record keeps both."""
 from __future__ import annotations
 
 import argparse
@@ -53,7 +57,17 @@ def main(argv: list[str]) -> int:
             source = a.command
         policy = "oracle" if a.policy == "oracle" else None
         Path(a.out).mkdir(parents=True, exist_ok=True)      # an unwritable folder fails before the run
-        ep = run(source, seed=a.seed, policy=policy, model=None if policy else a.checkpoint)
+        speech = None
+        if asr.is_audio(source):                             # heard and shown before anything moves
+            speech = asr.recognise(source)
+            print(f"heard: {speech['heard']!r}")
+            if speech["command"] is None:
+                raise ValueError(asr.refusal(speech, source))
+            how = {"heard": "as heard", "alternative": "the decoder's alternative that plans",
+                   "mended": "mended: " + ", ".join(f"{h!r} -> {m!r}" for h, m in speech["edits"])}[speech["how"]]
+            print(f"command: {speech['command']!r} ({how})", flush=True)
+            source = speech["command"]
+        ep = run(source, seed=a.seed, policy=policy, model=None if policy else a.checkpoint, speech=speech)
         files = write_episode(ep, a.out, html=not a.no_html)
     except (PlanError, ValueError, FileNotFoundError, RuntimeError, UnreachableError) as exc:
         print(f"error: {exc}", file=sys.stderr)
@@ -62,8 +76,6 @@ def main(argv: list[str]) -> int:
         print(f"error: cannot write the episode folder {a.out}: {exc.strerror or exc}", file=sys.stderr)
         return 2
     elapsed = time.perf_counter() - t_start
-    if ep.transcript != ep.input:
-        print(f"heard: {ep.transcript}")
     print(f"plan ({len(ep.plan)} sub-tasks, {ep.garment}, seed {ep.seed}, policy {ep.policy}):")
     for i, s in enumerate(ep.plan, 1):
         print(f"  {i}. {s}")
@@ -76,7 +88,7 @@ def main(argv: list[str]) -> int:
           f"(success < {1000 * SUCCESS_MPD_M:.1f} mm): {ep.metrics['success']}")
     print(f"wrote {a.out}/: {', '.join(Path(p).name for p in files.values())}")
     if a.json:
-        print(json.dumps({"command": ep.input, "transcript": ep.transcript, "plan": ep.plan,
+        print(json.dumps({"command": ep.input, "heard": ep.heard, "transcript": ep.transcript, "plan": ep.plan,
                           "task": ep.task, "seed": ep.seed, "policy": ep.policy,
                           "checkpoint": None if a.policy == "oracle" else str(a.checkpoint),
                           "success": ep.success, "final_mpd_m": ep.metrics["final_mpd_m"],

@@ -1,6 +1,7 @@
 """The whole system, algorithm 1 of the paper ("Language-driven Task Planning and Action Execution").
 
-    L_q <- f_asr(S)                       asr.transcribe (a .wav input); text passes through
+    L_q <- f_asr(S)                       asr.recognise (a .wav input: Whisper tiny.en, the planner's
+                                          prompt and mending); text passes through
     L = (l_1..l_n) <- M_T(p, L_q)         planner.plan (rule-based backend by default)
     for t = 1..n:
         o_t <- observe()                  rendering.render: RGB-D of the cloth (section III-A)
@@ -59,7 +60,10 @@ Predictor = Callable[[np.ndarray, np.ndarray, str], dict]
 class Episode:
     """The record of one run of algorithm 1.
 
-    input: the command text or WAV path given to run(); transcript: L_q; plan: [l_1, ..., l_n];
+    input: the command text or WAV path given to run(); transcript: L_q, the command planned (for
+    speech: the one the recogniser chose); heard: what the recogniser heard (None for text); speech:
+    the recogniser's record (asr.recognise: alternatives, how the command was chosen, the words
+    mended; None for text); plan: [l_1, ..., l_n];
     garment, seed; task: the task the plan is (task_of_plan), or None for an open plan; policy: what
     predicted the actions; initial / final: cloth states; steps: one dict per sub-task (see run);
     metrics: the comparison with the expert executing the same plan (score_against_oracle);
@@ -80,6 +84,8 @@ class Episode:
     oracle_states: list | None = None
     timings: dict = field(default_factory=dict)
     size: int = IMAGE_SIZE
+    heard: str | None = None
+    speech: dict | None = None
 
     @property
     def success(self) -> bool | None:
@@ -149,12 +155,16 @@ def task_of_plan(garment: str, steps: tuple[SubTask, ...]) -> str | None:
 
 
 def run(command_or_audio: str | os.PathLike, *, seed: int = 0, garment: str | None = None,
-        model=None, policy=None, backend=None, size: int = IMAGE_SIZE, robot: bool = True) -> Episode:
+        model=None, policy=None, backend=None, size: int = IMAGE_SIZE, robot: bool = True,
+        speech: dict | None = None) -> Episode:
     """Algorithm 1 end to end: speech or text -> plan -> (observe, segment, predict, pixel to 3D,
     UR5 primitives, simulate) per sub-task -> Episode.
 
-    command_or_audio: a command text (passed through unchanged) or a .wav path (transcribed by
-    asr.transcribe). seed: the garment's random initial pose. garment: the garment on the table
+    command_or_audio: a command text (passed through unchanged) or a .wav path (asr.recognise: the
+    command the planner can plan that the recogniser chose; a ValueError naming what was heard when
+    nothing plans). speech: the record of asr.recognise when the caller has already heard the audio
+    (the demo prints it before anything moves): command_or_audio is then its command, and the
+    episode keeps the record and its audio path as input. seed: the garment's random initial pose. garment: the garment on the table
     (default: the one the plan names; a plan for another one is an error). model / policy: the
     perception module (see make_predictor; default: the full checkpoint). backend: the planner
     backend (default rule-based). size: the image side.
@@ -172,11 +182,19 @@ def run(command_or_audio: str | os.PathLike, *, seed: int = 0, garment: str | No
         raise ValueError(f"seed must be a non-negative integer, got {seed!r}")
     timings: dict = {}
     t0 = time.perf_counter()
+    source = command_or_audio
     if asr.is_audio(command_or_audio):
-        transcript = asr.transcribe(command_or_audio)
+        speech = asr.recognise(command_or_audio)
         timings["asr_s"] = time.perf_counter() - t0
+        if speech["command"] is None:
+            raise ValueError(asr.refusal(speech, command_or_audio))
+        transcript = speech["command"]
     elif isinstance(command_or_audio, str):
         transcript = command_or_audio
+        if speech is not None:
+            if speech.get("command") != command_or_audio:
+                raise ValueError("speech must be the asr.recognise record whose command is the text given")
+            source = speech.get("audio") or command_or_audio
     else:
         raise ValueError(f"run() takes a command text or a .wav path, got {type(command_or_audio).__name__}")
     t = time.perf_counter()
@@ -229,9 +247,10 @@ def run(command_or_audio: str | os.PathLike, *, seed: int = 0, garment: str | No
                       "pick_world": pick_w, "place_world": place_w, "pick_base": pick_b,
                       "place_base": place_b, "trajectory": traj, "result": result, "frames": frames,
                       "state": copy_cloth(cloth)})
-    ep = Episode(input=str(command_or_audio), transcript=transcript, plan=subtasks, garment=kind,
+    ep = Episode(input=str(source), transcript=transcript, plan=subtasks, garment=kind,
                  seed=int(seed), task=task, policy=policy_name, initial=initial, final=copy_cloth(cloth),
-                 steps=steps, timings=timings, size=int(size))
+                 steps=steps, timings=timings, size=int(size),
+                 heard=None if speech is None else speech["heard"], speech=speech)
     t = time.perf_counter()
     ep.oracle_states, ep.metrics = score_against_oracle(ep, expert_steps)
     timings["oracle_s"] = time.perf_counter() - t

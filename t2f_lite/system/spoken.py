@@ -1,285 +1,200 @@
-"""The spoken-command grammar of the ASR (paper section III-A), built from the planner's lexicon
-(planning/grammar.py, section III-B), so that what is heard is a command the planner reads.
+"""The planner's words for the recogniser (paper section III-A meets III-B): the prompt that names
+them, and the mending of a transcript onto a command the planner can plan.
 
-The grammar is a regular expression over words written with four combinators: a string is a
-sequence of words, any_(...) alternatives, opt(x) an optional part, seq(...) a sequence, rep(x) a
-repetition. `commands` holds the known commands (language.COMMANDS, each a sentence of its own),
-open commands of each garment (`open_command`: [please] <clause> (<link> <clause>)*, a clause being
-a part moved in or to another part, or the garment folded in half in a direction) and a few
-refusals ("fold the jacket", "wash the towel") so that they are heard as said.
+Everything here is derived from the planner's lexicon (planning/grammar.py) and the command
+language (data/language.py); no second word list is typed.
 
-The spoken core. Text commands may use every synonym of grammar.py; spoken ones use one word per
-side and per noun, the parts of the garment named (`part_names`: grammar.NOUNS in those words, each
-phrase kept only if grammar.resolve names it on the garment), "of the <garment>" after the first
-part, "to", "up to", "down to" and "in", and the connectives "then", "and then", "after that".
-Measured on synthesised speech (espeak-ng, pocketsphinx's US model), a grammar with every synonym,
-elliptical clause and preposition is heard as its nearest near-identical sentence ("of the towel to
-the centre" as "onto the top then the ..."): exact recognition fell below half.
-
-Decoding. pocketsphinx compiles JSGF text through epsilon transitions whose closure grows to some
-10^5 transitions on optional parts inside repeated clauses; `automaton` builds the deterministic
-word automaton of the expression instead (Thompson construction, then subsets): a few hundred
-states with one transition per next word, which the decoder takes directly (Decoder.create_fsg).
-`accepts` tells a complete sentence from a partial one, `near` lists the sentences a few word edits
-from a partial one (asr.py aligns them to the audio), `to_jsgf` writes the grammar for reading.
+- `vocabulary()`: every word the planner's grammar knows (garments, verbs, sides, nouns and their
+  plurals, quantifiers, prepositions, adverbs, connectives, shape words) and every word of the
+  known commands and the part phrasings.
+- `prompt()`: a short text naming the garments, the parts, the directions and the connectives;
+  Whisper reads it as the text said before the utterance (its initial prompt), which tilts the
+  decoder toward these words ("centre", not "same tab").
+- `near(word)`: the vocabulary words a mishearing of `word` may stand for: the same word after
+  number words ("4" -> "four") and spelling ("center" -> "centre"), its singular or plural, words
+  that sound alike by a small phonetic key (`sound`: "write" and "right", "for" and "four"), and
+  words one or two letters away ("lift" -> "left", "of" -> "on").
+- `mends(words, edits)`: the transcripts within `edits` word substitutions of the heard words,
+  fewest first; a short word before "the <garment>" may also be "of" ("the left sleeve on the
+  T-shirt": the grammar's "<part> of the <garment>"). asr.py plans them and lets the recogniser's own score choose among those that plan.
 """
 from __future__ import annotations
 
+import itertools
 import re
-from typing import Callable, Iterable, Sequence
+from functools import lru_cache
+from typing import Iterable, Sequence
 
+from t2f_lite.data import language as L
 from t2f_lite.planning import grammar as G
 
-Expr = object  # str | ("any" | "seq" | "opt" | "rep", Expr, ...)
+NUMBER_WORDS = {str(n): w for n, w in enumerate(("zero", "one", "two", "three", "four", "five", "six",
+                                                 "seven", "eight", "nine", "ten"))}
 
 
-def any_(*xs: Expr) -> Expr:
-    """Alternatives (duplicates dropped)."""
-    xs = tuple(dict.fromkeys(x for x in xs if x))
-    return xs[0] if len(xs) == 1 else ("any", *xs)
+def _words_of(phrases: Iterable[str]) -> set[str]:
+    return {w for p in phrases for w in G.words(p) if w.isalpha() and (len(w) > 1 or w == "a")}
 
 
-def seq(*xs: Expr) -> Expr:
-    return ("seq", *xs)
+@lru_cache(maxsize=1)
+def vocabulary() -> frozenset[str]:
+    """Every word the planner's grammar and the command language know (lower case; "tshirt" is
+    the one word of "T-shirt", as grammar.words writes it)."""
+    lexicon = [G.VERBS, G.SIDES, G.NOUNS_SAID, G.PLURALS_SAID, G.QUANTIFIERS, G.DETERMINERS,
+               G.INDEFINITE, G.PREPS, G.ADVERBS, G.SHAPE_WORDS, G.REFS, G.CONNECTIVES, G.LEADING,
+               G.ACTIONS, G.OTHER_GARMENTS, *G.GARMENTS.values()]
+    phrases = [p for group in lexicon for p in group]
+    phrases += [c for _, c in L.commands("all")]
+    phrases += [p for v in L.PARTS.values() for p in (*v["seen"], *v["unseen"])]
+    phrases += [t for t in (*L.SEEN_TEMPLATES, *L.UNSEEN_TEMPLATES)]
+    phrases += ["in half from left to right", "halve"]
+    return frozenset(_words_of(phrases))
 
 
-def opt(x: Expr) -> Expr:
-    return ("opt", x)
-
-
-def rep(x: Expr) -> Expr:
-    return ("rep", x)
-
-
-# --------------------------------------------------------------------------------------------------
-# the grammar
-
-SIDE_WORDS = ("top", "bottom", "left", "right")
-NOUN_WORDS = {  # garment -> (noun of grammar.NOUNS, as said, plural)
-    "towel": (("corner", "corner", "corners"), ("edge", "edge", "edges"), ("centre", "center", ""),
-              ("middle", "middle", "")),
-    "tshirt": (("sleeve", "sleeve", "sleeves"), ("shoulder", "shoulder", "shoulders"), ("collar", "collar", ""),
-               ("hem", "hem", ""), ("corner", "corner", "corners"), ("centre", "center", ""), ("middle", "middle", "")),
-    "trousers": (("leg", "leg", "legs"), ("knee", "knee", "knees"), ("waist", "waist", ""),
-                 ("crotch", "crotch", ""), ("centre", "center", ""), ("middle", "middle", "")),
-}
-GARMENT_WORDS = {"towel": ("towel", "cloth"), "tshirt": ("t-shirt", "shirt"), "trousers": ("trousers", "pants")}
-VERBS = ("fold", "bring")
-TAILS = ("to", "up to", "down to")  # then the place; or "in", to the centre
-LINKS = ("then", "and then", "after that")
-
-
-def _names(garment: str, phrases: Iterable[str]) -> list[str]:
-    """The phrases the planner resolves to parts of the garment (grammar.resolve), in order."""
-    out = []
-    for phrase in phrases:
-        found = [c.value for c in G.chunks(G.words(phrase)) if c.kind == "part"]
-        try:
-            if len(found) == 1 and G.resolve(found[0], garment):
-                out.append(phrase)
-        except G.PartError:
-            pass
-    return list(dict.fromkeys(out))
-
-
-def part_names(garment: str) -> tuple[list[str], list[str]]:
-    """(the parts of a garment one by one: "the top left corner", "the collar"; plural parts: "both
-    sleeves", "all four corners", "both top corners"), in the spoken words, from grammar.NOUNS."""
-    one, many = [], []
-    for noun, word, plural in NOUN_WORDS[garment]:
-        keys = list(G.NOUNS[garment][noun])
-        one += [" ".join(["the", *sorted(k, key=lambda s: s in ("left", "right")), word]) for k in keys]
-        if plural:
-            many += [f"both {plural}", f"all four {plural}"] + [f"both {s} {plural}" for s in SIDE_WORDS]
-    return _names(garment, one), _names(garment, many)
-
-
-def open_command(garment: str) -> Expr:
-    """An open command about one garment: `[please] <clause> (<link> <clause>)*`.
-
-    <clause> = VERB PART of the GARMENT TAIL ("fold the left sleeve of the t-shirt to the center")
-             | fold the GARMENT in half from SIDE to SIDE
-    TAIL = in | (to | up to | down to) the PLACE. After a link the garment is known: "of the
-    GARMENT" may be left out, "it" stands for the garment and the verb may go ("then the right
-    sleeve in")."""
-    one, many = part_names(garment)
-    garment_word = any_(*GARMENT_WORDS[garment])
-    tail = any_("in", seq(any_(*TAILS), any_(*one)))
-    side = any_(*SIDE_WORDS)
-    half = seq("in half from", side, "to", side)
-    first = any_(seq(any_(*VERBS), any_(*one, *many), "of the", garment_word, tail),
-                 seq("fold the", garment_word, half))
-    later = any_(seq(opt(any_(*VERBS)), any_(*one, *many), opt(seq("of the", garment_word)), tail),
-                 seq("fold", any_(seq("the", garment_word), "it"), half))
-    return seq(opt("please"), first, rep(seq(any_(*LINKS), later)))
-
-
-def refusals() -> Expr:
-    """Commands the planner refuses, there so that they are heard as said: an action that is no
-    fold, a garment there is none of."""
-    garments = [w for g in GARMENT_WORDS.values() for w in g]
-    return any_(seq(any_("iron", "wash"), "the", any_(*garments)),
-                seq("fold the", any_("jacket", "dress", "socks", "sweater", "coat", "skirt")))
-
-
-def commands(known: Sequence[str], open_commands: bool = True) -> Expr:
-    """The whole grammar: the known commands (each a sentence), open commands of the three garments
-    and refusals; open_commands False: the known commands only."""
-    sentences = [" ".join(spoken_words(c)) for c in known]
-    if not open_commands:
-        return any_(*sentences)
-    return any_(*sentences, *(open_command(g) for g in G.GARMENTS), refusals())
-
-
-def spoken_words(text: str) -> list[str]:
-    """The dictionary words of a text: lower case, hyphenated words kept whole ("t-shirt")."""
-    return re.findall(r"[a-z0-9]+(?:['-][a-z0-9]+)*", text.lower())
+def prompt() -> str:
+    """The recogniser's prompt: the garments, parts, directions and connectives the planner knows,
+    then one command of each garment built from the grammar's nouns (a part "of the" garment "to"
+    another part), in the planner's spelling."""
+    garments = [L.canonical_garment(g) for g in G.GARMENTS]
+    nouns = list(dict.fromkeys(n for n in G.NOUNS_SAID.values() if n != "side"))
+    sides = list(dict.fromkeys(G.SIDES.values()))
+    plurals = [w for w, n in G.PLURALS_SAID.items() if n in ("corner", "sleeve", "leg")]
+    links = [c for c in G.CONNECTIVES if "then" in c.split()]
+    examples = []
+    for kind, name in zip(G.GARMENTS, garments):
+        (noun, table), *_ = G.NOUNS[kind].items()
+        (pick_sides, _), *_, (place_sides, _) = table.items()
+        examples.append(f"fold the {' '.join(pick_sides)} {noun} of the {name} to the "
+                        f"{' '.join(place_sides)} {noun}")
+    return (f"Fold the {', the '.join(garments[:-1])} or the {garments[-1]}. "
+            f"The {', '.join(sides)} {', '.join(nouns)}; both {', '.join(plurals)}. "
+            f"Fold it in half from {sides[2]} to {sides[3]}, {', '.join(links)}. "
+            + sentence(G.words(", then ".join(examples))) + ".")
 
 
 # --------------------------------------------------------------------------------------------------
-# expression -> words -> automaton
+# what a heard word may stand for
 
-def vocabulary(expr: Expr) -> set[str]:
-    """Every word of an expression."""
-    if isinstance(expr, str):
-        return set(expr.split())
-    return set().union(*(vocabulary(x) for x in expr[1:]))
+_SOUND_RULES = ((r"^wr", "r"), (r"^kn", "n"), (r"^wh", "w"), (r"gh", ""), (r"ph", "f"), (r"ck", "k"),
+                (r"c(?=[eiy])", "s"), (r"c", "k"), (r"q", "k"), (r"x", "ks"), (r"z", "s"), (r"dg", "j"),
+                (r"th", "0"), (r"sh|ch|tio", "x"), (r"(?<=.)[aeiouyhw]", ""), (r"(.)\1+", r"\1"))
 
 
-def prune(expr: Expr, known: Callable[[str], bool]) -> Expr | None:
-    """The expression without the alternatives that hold a word `known` rejects (None if nothing is
-    left); an optional or repeated part that loses everything is dropped."""
-    if isinstance(expr, str):
-        return expr if all(known(w) for w in expr.split()) else None
-    op, *xs = expr
-    kept = [prune(x, known) for x in xs]
-    if op == "any":
-        kept = [x for x in kept if x is not None]
-        return any_(*kept) if kept else None
-    if op == "seq":
-        return None if any(x is None for x in kept) else seq(*kept)
-    return (op, kept[0]) if kept[0] is not None else ""
+def sound(word: str) -> str:
+    """A small phonetic key of a word: consonants as said, vowels after the first letter dropped
+    ("right" and "write" -> "rt", "four" and "for" -> "fr", "centre" and "center" -> "sntr")."""
+    w = word.lower()
+    for pattern, repl in _SOUND_RULES:
+        w = re.sub(pattern, repl, w)
+    return w
 
 
-def to_jsgf(expr: Expr, name: str = "command") -> str:
-    """The grammar as JSGF text (one public rule), for reading."""
-    def text(e: Expr, top: bool = False) -> str:
-        if isinstance(e, str):
-            return e
-        op, *xs = e
-        if op == "any":
-            body = " | ".join(text(x) for x in xs)
-            return body if top else f"( {body} )"
-        if op == "seq":
-            return " ".join(text(x) for x in xs if x != "")
-        return f"[ {text(xs[0], True)} ]" if op == "opt" else f"( {text(xs[0], True)} )*"
-    return f"#JSGF V1.0;\ngrammar commands;\npublic <{name}> = {text(expr, True)};\n"
+@lru_cache(maxsize=1024)
+def _sound_of(word: str) -> str:
+    return sound(word)
 
 
-def automaton(expr: Expr) -> tuple[int, list[tuple[int, int, str]], set[int]]:
-    """The deterministic word automaton of an expression: (number of states, [(from, to, word)],
-    accepting states); state 0 is the start. Thompson construction, then the subset construction."""
-    moves: list[list[tuple[str | None, int]]] = [[]]
-
-    def new() -> int:
-        moves.append([])
-        return len(moves) - 1
-
-    def build(e: Expr, s: int) -> int:  # the state after e, read from state s
-        if isinstance(e, str):
-            for w in e.split():
-                t = new()
-                moves[s].append((w, t))
-                s = t
-            return s
-        op, *xs = e
-        if op == "seq":
-            for x in xs:
-                s = build(x, s)
-            return s
-        end = new()
-        if op == "any":
-            for x in xs:
-                moves[build(x, s)].append((None, end))
-        elif op == "opt":
-            moves[s].append((None, end))
-            moves[build(xs[0], s)].append((None, end))
-        else:  # rep
-            moves[s].append((None, end))
-            moves[build(xs[0], end)].append((None, end))
-        return end
-
-    final = build(expr, 0)
-
-    def closure(states: Iterable[int]) -> frozenset:
-        stack, seen = list(states), set(states)
-        while stack:
-            for w, t in moves[stack.pop()]:
-                if w is None and t not in seen:
-                    seen.add(t)
-                    stack.append(t)
-        return frozenset(seen)
-
-    start = closure([0])
-    ids, edges, accepting, todo = {start: 0}, [], set(), [start]
-    while todo:
-        here = todo.pop()
-        if final in here:
-            accepting.add(ids[here])
-        after: dict[str, set] = {}
-        for s in here:
-            for w, t in moves[s]:
-                if w is not None:
-                    after.setdefault(w, set()).add(t)
-        for w in sorted(after):
-            there = closure(after[w])
-            if there not in ids:
-                ids[there] = len(ids)
-                todo.append(there)
-            edges.append((ids[here], ids[there], w))
-    return len(ids), edges, accepting
+def edit_distance(a: Sequence, b: Sequence) -> int:
+    """Levenshtein distance of two sequences (letters or words)."""
+    prev = list(range(len(b) + 1))
+    for i, x in enumerate(a, 1):
+        cur = [i]
+        for j, y in enumerate(b, 1):
+            cur.append(min(prev[j] + 1, cur[j - 1] + 1, prev[j - 1] + (x != y)))
+        prev = cur
+    return prev[-1]
 
 
-def accepts(machine: tuple[int, list, set], words: Sequence[str]) -> bool:
-    """True when the automaton reads the words to an accepting state."""
-    _, edges, accepting = machine
-    step = {(a, w): b for a, b, w in edges}
-    state = 0
-    for w in words:
-        if (state, w) not in step:
-            return False
-        state = step[(state, w)]
-    return state in accepting
+def normal_word(word: str) -> str:
+    """A heard word in the planner's spelling: digits as number words, "center" as "centre"."""
+    w = word.lower()
+    w = NUMBER_WORDS.get(w, w)
+    return "centre" if w == "center" else w
 
 
-def near(machine: tuple[int, list, set], words: Sequence[str], edits: int = 2, most: int = 24) -> list[tuple[str, ...]]:
-    """The sentences of the automaton within `edits` word edits (substitutions, insertions,
-    deletions) of `words`, fewest edits first, at most `most` of them."""
-    _, edges, accepting = machine
-    after: dict[int, list] = {}
-    for a, b, w in edges:
-        after.setdefault(a, []).append((w, b))
-    found: list[tuple[str, ...]] = []
-    frontier, done = {(0, 0): [()]}, {}
-    for cost in range(edits + 1):
-        level, stack = [], [(i, q, p) for (i, q), ps in frontier.items() for p in ps]
-        while stack:  # follow the heard words at no cost
-            i, q, p = stack.pop()
-            if done.get((i, q), cost) < cost:
+@lru_cache(maxsize=4096)
+def near(word: str) -> tuple[str, ...]:
+    """The vocabulary words a heard word may stand for, nearest first (the word itself first when
+    the vocabulary holds it): same sound key, singular / plural, within one letter (words of up to
+    four letters) or two letters (longer words) or one sound of the key; and, for a word the
+    vocabulary does not hold, two words run together ("shorting" -> "shirt in", "dressing" ->
+    "dress in": a vocabulary word and a short one within two letters of it)."""
+    w = normal_word(word)
+    vocab = vocabulary()
+    key = sound(w)
+    scored = []
+    for v in vocab:
+        if v == w:
+            continue
+        letters = edit_distance(w, v)
+        sounds = edit_distance(key, _sound_of(v))
+        plural = v in (w + "s", w + "es") or w in (v + "s", v + "es")
+        limit = 1 if min(len(w), len(v)) <= 4 else 2
+        if plural or sounds == 0 or letters <= limit or (sounds == 1 and letters <= 3 and len(w) >= 4):
+            scored.append((min(letters, 2 * sounds + (not plural)), v))
+    if w not in vocab and len(w) >= 5:
+        short = [v for v in vocab if 2 <= len(v) <= 3]
+        for a in vocab:
+            if len(a) < 3 or a[0] != w[0] or abs(len(a) - len(w)) > 4:
                 continue
-            done[(i, q)] = cost
-            level.append((i, q, p))
-            stack += [(i + 1, b, p + (w,)) for w, b in after.get(q, []) if i < len(words) and w == words[i]]
-        found += [p for i, q, p in level if i == len(words) and q in accepting and p not in found]
-        if len(found) >= most:
-            break
-        frontier = {}
-        for i, q, p in level:  # one more edit
-            for w, b in after.get(q, []):
-                frontier.setdefault((i, b), []).append(p + (w,))  # a word not heard
-                if i < len(words) and w != words[i]:
-                    frontier.setdefault((i + 1, b), []).append(p + (w,))  # heard wrong
-            if i < len(words):
-                frontier.setdefault((i + 1, q), []).append(p)  # a word heard that is not there
-        frontier = {k: v[:most] for k, v in frontier.items()}
-    return found[:most]
+            for b in short:
+                d = edit_distance(w, a + b)
+                if d <= 2:
+                    scored.append((d + 1, f"{a} {b}"))
+    return ((w,) if w in vocab else ()) + tuple(dict.fromkeys(v for _, v in sorted(scored)))
+
+
+def heard_words(text: str) -> list[str]:
+    """The words of a transcript as the planner reads them (grammar.words: lower case, "T-shirt"
+    as "tshirt", the marks , . kept), digits and spelling normalised."""
+    return [normal_word(w) for w in G.words(text)]
+
+
+def sentence(words: Sequence[str]) -> str:
+    """Words back to a command text in the planner's spelling, without a closing mark ("Fold the
+    left sleeve of the T-shirt to the centre")."""
+    text = " ".join(words).replace("tshirt", "T-shirt")
+    text = re.sub(r" ([,.;!?])", r"\1", text).rstrip(" ,.;!?")
+    return text[:1].upper() + text[1:]
+
+
+def substitutions(words: Sequence[str]) -> list[tuple[int, str]]:
+    """The single-word mends of a transcript: (position, replacement) with each word's near()
+    words (at most four), and "of" for a short word before "the <garment>" ("the left sleeve on
+    the T-shirt": the grammar's "<part> of the <garment>"); words the vocabulary does not hold
+    first."""
+    vocab = vocabulary()
+    garment_words = {w for names in G.GARMENTS.values() for n in names for w in n.split()}
+    out = []
+    for i, w in enumerate(words):
+        if not w.isalpha():
+            continue
+        alts = [v for v in near(w) if v != w][:4]
+        if (w != "of" and len(w) <= 5 and i + 2 < len(words) and words[i + 1] in G.DETERMINERS
+                and words[i + 2] in garment_words and "of" not in alts):
+            alts.append("of")
+        out += [(w in vocab, i, v) for v in alts]
+    return [(i, v) for _, i, v in sorted(out, key=lambda o: (o[0], o[1]))]
+
+
+def apply(words: Sequence[str], subs: Sequence[tuple[int, str]]) -> tuple[list[str], list[tuple[str, str]]]:
+    """(the words with the substitutions made, [(heard, mended), ...]); a replacement may be two
+    words ("shirt in")."""
+    new = list(words)
+    for i, v in subs:
+        new[i] = v
+    return " ".join(new).split(), [(words[i], v) for i, v in subs]
+
+
+def mends(words: Sequence[str], edits: int = 2, most: int = 256) -> list[tuple[list[str], list[tuple[str, str]]]]:
+    """Transcripts within `edits` word substitutions of `words` (substitutions()), fewest edits
+    first, at most `most`: [(words, [(heard, mended), ...]), ...]; the heard words come first."""
+    singles = substitutions(words)
+    out = [(list(words), [])]
+    for k in range(1, edits + 1):
+        for chosen in itertools.combinations(singles, k):
+            if len({i for i, _ in chosen}) == k:
+                out.append(apply(words, chosen))
+                if len(out) >= most:
+                    return out
+    return out
