@@ -54,6 +54,7 @@ BEAM = 5  # beam width of the decoder
 N_BEST = 5  # alternatives kept from the beam
 MAX_EDITS = 2  # word substitutions a mended transcript may make (1 or 2)
 MAX_SCORED = 24  # mended transcripts scored by the recogniser at most
+NO_SPEECH = 0.6  # above this no-speech probability nothing was said (faster-whisper's default)
 THREADS = 1  # CPU threads of the recogniser (one core)
 ESPEAK = "espeak-ng"
 
@@ -192,12 +193,15 @@ def _start(tokenizer, with_prompt: bool) -> list[int]:
 
 def hypotheses(encoded, threads: int = THREADS, n: int = N_BEST) -> list[tuple[str, float]]:
     """The decoder's n best transcripts of encoded audio with the planner's prompt: [(text, score:
-    length-normalised log-probability)], best first (beam search, width BEAM)."""
+    length-normalised log-probability)], best first (beam search, width BEAM); [] when the model's
+    no-speech probability exceeds NO_SPEECH."""
     model, tok = load_model(threads)
     enc, _ = encoded
     r = model.model.generate(enc, [_start(tok, True)], beam_size=max(BEAM, n), num_hypotheses=n,
-                             return_scores=True, max_length=160, suppress_blank=True,
-                             suppress_tokens=[-1])[0]
+                             return_scores=True, return_no_speech_prob=True, max_length=160,
+                             suppress_blank=True, suppress_tokens=[-1])[0]
+    if r.no_speech_prob > NO_SPEECH:
+        return []  # silence or noise: the prompt's words would otherwise be "heard"
     out = []
     for ids, score in zip(r.sequences_ids, r.scores):
         text = tok.decode(ids).strip()
@@ -222,6 +226,7 @@ def score(encoded, texts: list[str], threads: int = THREADS) -> list[float]:
             for r in results]
 
 
+@lru_cache(maxsize=4096)
 def _plans(text: str) -> tuple[list[str] | None, str]:
     """(the plan of a command, or None; the planner's reason when there is none)."""
     try:
@@ -234,13 +239,14 @@ def reading_cost(text: str) -> int:
     """How badly the planner's grammar reads a transcript: the words its vocabulary does not hold
     plus the verbs inside a clause after a part ("bring the bottom lift corner": "lift" breaks the
     part) plus the prepositions whose object is the garment ("the left sleeve on the T-shirt": the
-    grammar says "of the T-shirt"). 0: every word has its place."""
+    grammar says "of the T-shirt") plus the parts right after an adverb ("the left in sleeve"). 0: every word has its place."""
     vocab = spoken.vocabulary()
     cost = sum(w not in vocab for w in spoken.heard_words(text) if w.isalpha())
     for clause in G.clauses(text):
         kinds = [c.kind for c in G.chunks(clause)]
         cost += sum(k == "verb" and "part" in kinds[:i] for i, k in enumerate(kinds))
         cost += sum(a == "prep" and b == "garment" for a, b in zip(kinds, kinds[1:]))
+        cost += sum(a == "adverb" and b in ("part", "vague") for a, b in zip(kinds, kinds[1:]))
     return cost
 
 
@@ -255,10 +261,11 @@ def choose(heard: list[tuple[str, float]], encoded=None, threads: int = THREADS)
     to 4). heard: the decoder's alternatives, best first.
 
     A reading of the audio is an alternative or a mended one that the planner plans,
-    or refuses for what it names (an action that is no fold, a garment there is none of). The first
+    or refuses for what it names (an action that is no fold, a garment there is none of; a mend
+    reads as a refusal only when the words it replaced are not the planner's). The first
     alternative read at reading_cost 0 is taken as it is; else the readings of the lowest cost
     (alternatives; every single-word mend of spoken.substitutions, then pairs of the mends that
-    planned or lowered the cost, for the first three alternatives) are scored by
+    planned or lowered the cost, for the first three alternatives; spoken.insertions too) are scored by
     the recogniser (score) and the most likely one is taken; a refusal reading refuses.
 
     Returns {"heard": the best transcript, "hypotheses": the alternatives, "command": the text the
@@ -277,6 +284,8 @@ def choose(heard: list[tuple[str, float]], encoded=None, threads: int = THREADS)
         steps, why = _plans(text)
         if steps is None and not _refused_as_said(text):
             return why
+        if steps is None and any(h in spoken.vocabulary() for h, _ in edits):
+            return why  # a refusal made by mending a word the planner knows ("sleeve" -> "glove")
         pool.append((reading_cost(text), text, steps, how, list(edits), why))
         return why
 
@@ -291,7 +300,7 @@ def choose(heard: list[tuple[str, float]], encoded=None, threads: int = THREADS)
             words = spoken.heard_words(text)
             base = reading_cost(spoken.sentence(words))
             helped = []
-            for sub in spoken.substitutions(words):
+            for sub in spoken.substitutions(words) + spoken.insertions(words):
                 mended, edits = spoken.apply(words, [sub])
                 before = len(pool)
                 consider(mended, edits, "mended")

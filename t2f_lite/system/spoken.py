@@ -14,6 +14,7 @@ language (data/language.py); no second word list is typed.
   number words ("4" -> "four") and spelling ("center" -> "centre"), its singular or plural, words
   that sound alike by a small phonetic key (`sound`: "write" and "right", "for" and "four"), and
   words one or two letters away ("lift" -> "left", "of" -> "on").
+- `insertions(words)`: a dropped short word put back ("in", "up", "of").
 - `mends(words, edits)`: the transcripts within `edits` word substitutions of the heard words,
   fewest first; a short word before "the <garment>" may also be "of" ("the left sleeve on the
   T-shirt": the grammar's "<part> of the <garment>"). asr.py plans them and lets the recogniser's own score choose among those that plan.
@@ -175,6 +176,15 @@ def substitutions(words: Sequence[str]) -> list[tuple[int, str]]:
             alts.append("of")
         out += [(w in vocab, i, v) for v in alts]
     return [(i, v) for _, i, v in sorted(out, key=lambda o: (o[0], o[1]))]
+
+
+def insertions(words: Sequence[str]) -> list[tuple[int, str]]:
+    """Single-word mends that put back a short word the recogniser dropped ("fold both sleeves in
+    and then ...", "the left sleeve of the T-shirt"): (position, that word followed by the heard
+    word) for the grammar's one-word adverbs of two letters and "of"."""
+    short = [w for w in (*G.ADVERBS, "of") if len(w) == 2]
+    return [(i, f"{v} {words[i]}") for i in range(1, len(words)) for v in dict.fromkeys(short)
+            if words[i - 1] != v]
 
 
 def apply(words: Sequence[str], subs: Sequence[tuple[int, str]]) -> tuple[list[str], list[tuple[str, str]]]:
