@@ -262,7 +262,8 @@ def choose(heard: list[tuple[str, float]], encoded=None, threads: int = THREADS)
 
     A reading of the audio is an alternative or a mended one that the planner plans,
     or refuses for what it names (an action that is no fold, a garment there is none of; a mend
-    reads as a refusal only when the words it replaced are not the planner's). The first
+    reads as a refusal only when the words it replaced are not the planner's; a mend counts only
+    when every word has its place: reading_cost 0). The first
     alternative read at reading_cost 0 is taken as it is; else the readings of the lowest cost
     (alternatives; every single-word mend of spoken.substitutions, then pairs of the mends that
     planned or lowered the cost, for the first three alternatives; spoken.insertions too) are scored by
@@ -286,7 +287,10 @@ def choose(heard: list[tuple[str, float]], encoded=None, threads: int = THREADS)
             return why
         if steps is None and any(h in spoken.vocabulary() for h, _ in edits):
             return why  # a refusal made by mending a word the planner knows ("sleeve" -> "glove")
-        pool.append((reading_cost(text), text, steps, how, list(edits), why))
+        cost = reading_cost(text)
+        if edits and cost > 0:
+            return why  # a mend must give every word its place
+        pool.append((cost, text, steps, how, list(edits), why))
         return why
 
     for k, (text, _) in enumerate(heard):
@@ -302,9 +306,9 @@ def choose(heard: list[tuple[str, float]], encoded=None, threads: int = THREADS)
             helped = []
             for sub in spoken.substitutions(words) + spoken.insertions(words):
                 mended, edits = spoken.apply(words, [sub])
-                before = len(pool)
                 consider(mended, edits, "mended")
-                if len(pool) > before or reading_cost(spoken.sentence(mended)) < base:
+                text = spoken.sentence(mended)
+                if _plans(text)[0] is not None or reading_cost(text) < base:
                     helped.append(sub)
             if MAX_EDITS >= 2 and not any(c == 0 for c, *_ in pool):
                 for pair in itertools.combinations(helped[:12], 2):

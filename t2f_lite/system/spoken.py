@@ -161,19 +161,19 @@ def sentence(words: Sequence[str]) -> str:
 
 def substitutions(words: Sequence[str]) -> list[tuple[int, str]]:
     """The single-word mends of a transcript: (position, replacement) with each word's near()
-    words (at most four), and "of" for a short word before "the <garment>" ("the left sleeve on
-    the T-shirt": the grammar's "<part> of the <garment>"); words the vocabulary does not hold
-    first."""
+    words (at most four; a word the planner knows never becomes a garment: "the" is not "tee"),
+    and first "of" for a short word before "the <garment>" ("the left sleeve on the T-shirt": the
+    grammar's "<part> of the <garment>"); words the vocabulary does not hold first."""
     vocab = vocabulary()
     garment_words = {w for names in G.GARMENTS.values() for n in names for w in n.split()}
     out = []
     for i, w in enumerate(words):
         if not w.isalpha():
             continue
-        alts = [v for v in near(w) if v != w][:4]
+        alts = [v for v in near(w) if v != w and (w not in vocab or v not in garment_words)][:4]
         if (w != "of" and len(w) <= 5 and i + 2 < len(words) and words[i + 1] in G.DETERMINERS
-                and words[i + 2] in garment_words and "of" not in alts):
-            alts.append("of")
+                and words[i + 2] in garment_words):
+            alts = ["of"] + [v for v in alts if v != "of"]
         out += [(w in vocab, i, v) for v in alts]
     return [(i, v) for _, i, v in sorted(out, key=lambda o: (o[0], o[1]))]
 
