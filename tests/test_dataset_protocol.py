@@ -18,7 +18,7 @@ from t2f_lite.data.protocol import evaluate, oracle_policy, random_policy, state
 from t2f_lite.data.tasks import TASKS, unseen_combinations
 from t2f_lite.sim.camera import unproject
 from t2f_lite.training import captions
-from t2f_lite.training.demos import demos_from_records
+from t2f_lite.training.demos import PackedRows, concat_demos, demos_from_records, load_demos
 
 
 def test_gaussian_heatmap():
@@ -48,10 +48,10 @@ def test_generate_and_load(tmp_path):
     again = DemoDataset(other)
     assert np.array_equal(again[33]["rgb"], ds[33]["rgb"]) and again.demos == ds.demos
     # demos.load_demos: the same records in memory, cut at max_n across a shard boundary
-    from t2f_lite.training.demos import load_demos
-
     mem = load_demos(tmp_path, max_n=66)
     assert mem["rgb"].shape == (66, 224, 224, 3) and mem["depth"].dtype == np.float32
+    assert isinstance(mem["rgb"], PackedRows) and isinstance(mem["pick"], np.ndarray)
+    assert len(mem["instruction"]) == len(mem["keypoints"]) == 66
     for i in (0, 63, 64, 65):
         assert np.array_equal(mem["rgb"][i], ds[i]["rgb"]) and np.allclose(mem["pick"][i], ds[i]["pick"])
         assert mem["instruction"][i] == ds.demos[i]["instruction"]
@@ -65,7 +65,7 @@ def test_generate_and_load(tmp_path):
         names = keypoint_names(meta["garment"])
         assert np.allclose(mem_all["keypoints"][i, names.index(meta["pick_part"])], mem_all["pick"][i])
         assert np.all(np.isfinite(mem_all["keypoints"][i, :len(names)]))
-    # a folder made before the keypoints were stored loads without them
+    # a folder made before the keypoints were stored is refused (the part losses need them)
     import zipfile
 
     old = tmp_path / "old"
@@ -74,35 +74,10 @@ def test_generate_and_load(tmp_path):
     for s in index["shards"]:
         with np.load(tmp_path / s["file"]) as z:
             np.savez(old / s["file"], **{k: z[k] for k in ("rgb", "depth", "pick", "place")})
-    assert "keypoints" not in load_demos(old) and "keypoints" not in load_shard(old, "shard_00000.npz")
-    assert "after_rgb" not in load_demos(old, outcomes=True)
-    assert zipfile.is_zipfile(old / "shard_00000.npz")
-    # outcomes (generate(outcomes=True)): the observation after each step, loaded only when asked for
-    assert "after_rgb" not in load_demos(tmp_path, outcomes=True)
-    with_out = tmp_path / "outcomes"
-    generate(with_out, 66, seed=1, workers=1, progress=False, outcomes=True)
-    assert "after_rgb" not in load_demos(with_out) and "after_rgb" not in load_shard(with_out, "shard_00000.npz")
-    out = load_demos(with_out, outcomes=True)
-    assert out["after_rgb"].shape == (66, 224, 224, 3) and out["after_keypoints"].shape == (66, N_KEYPOINTS, 2)
-    assert np.array_equal(out["rgb"], mem["rgb"])                     # the inputs are unchanged
-    assert not np.array_equal(out["after_rgb"][0], out["rgb"][0])     # a step changes the cloth
-
-
-def test_outcomes_are_the_next_observation():
-    """episode(outcomes=True): a step's after-observation is the next step's observation; the
-    before-observations are the same with and without outcomes; shards carry them only if asked."""
-    from t2f_lite.data.dataset import episode
-    from t2f_lite.data.tasks import TASKS
-
-    steps = TASKS["TF"].steps
-    with_out, without = episode("trousers", steps, 5, 64, outcomes=True), episode("trousers", steps, 5, 64)
-    assert "after_rgb" not in without[0]
-    for a, b in zip(with_out, without):
-        assert np.array_equal(a["rgb"], b["rgb"]) and np.allclose(a["pick"], b["pick"])
-    assert np.array_equal(with_out[0]["after_rgb"], with_out[1]["rgb"])
-    assert np.array_equal(with_out[0]["after_keypoints"], with_out[1]["keypoints"], equal_nan=True)
-    assert "after_rgb" not in make_shard("train", 0, 0, 1, size=64)[0]
-    assert "after_rgb" in make_shard("train", 0, 0, 1, size=64, outcomes=True)[0]
+    assert "keypoints" not in load_shard(old, "shard_00000.npz") and zipfile.is_zipfile(old / "shard_00000.npz")
+    with pytest.raises(ValueError, match="shard_00000.npz has no keypoint pixels; regenerate the folder with "
+                                         "`python -m t2f_lite dataset`"):
+        load_demos(old)
 
 
 def test_damaged_shard_is_named(tmp_path):
@@ -377,3 +352,127 @@ def test_evaluation_is_deterministic():
     b = evaluate(random_policy(3), 2, seed=1, conditions=("SI", "UT"), tasks=("DTF", "TF"))
     assert a == b
     assert a != evaluate(random_policy(3), 2, seed=2, conditions=("SI", "UT"), tasks=("DTF", "TF"))
+
+
+def test_packed_rows_index_as_the_array_they_pack():
+    """demos.PackedRows: rows[int] (negative too), rows[slice], rows[int array], len, shape, dtype
+    and np.asarray give what the packed array gives; other keys are an IndexError."""
+    rng = np.random.default_rng(0)
+    rgb = rng.integers(0, 255, (7, 5, 4, 3), dtype=np.uint8)
+    depth = rng.uniform(0.9, 1.0, (7, 5, 4)).astype(np.float32)
+    for a in (rgb, depth):
+        rows = PackedRows.pack(a)
+        assert len(rows) == 7 and rows.shape == a.shape and rows.dtype == a.dtype and rows.row_shape == a.shape[1:]
+        for i in (0, 3, 6, -1, -7, np.int64(2)):
+            assert np.array_equal(rows[i], a[i]) and rows[i].dtype == a.dtype
+        for sl in (slice(None), slice(2, 5), slice(None, None, 2), slice(-3, None), slice(5, 2), slice(1, 100)):
+            assert np.array_equal(rows[sl], a[sl]) and rows[sl].shape == a[sl].shape
+        for idx in (np.array([4, 0, 4, 6]), np.array([-1, 1]), np.arange(7)[::-1], np.array([], int), [2, 3]):
+            assert np.array_equal(rows[idx], a[idx]) and rows[idx].shape == a[idx].shape
+        assert np.array_equal(np.asarray(rows), a) and np.asarray(rows, np.float64).dtype == np.float64
+        assert rows.nbytes_packed > 0
+        for bad in (np.array([0.5, 1.0]), np.zeros((2, 2), int)):
+            with pytest.raises(IndexError, match="PackedRows takes an int, a slice or a 1-D integer array"):
+                rows[bad]
+        with pytest.raises(IndexError):
+            rows[7]
+    flat = np.zeros((3, 64, 64, 3), np.uint8)
+    assert PackedRows.pack(flat).nbytes_packed < flat.nbytes // 20      # flat images pack small
+
+
+def test_load_demos_packs_folders_and_concat_joins_them_without_copying(tmp_path):
+    """load_demos of a generated folder: images as PackedRows equal to the shards, max_n keeps the
+    first rows; concat_demos of two folders shares their packed rows (no image copied) and joins
+    the arrays and lists in order."""
+    a_dir = generate(tmp_path / "a", 5, seed=3, size=64, workers=1, progress=False)
+    b_dir = generate(tmp_path / "b", 3, seed=4, size=64, workers=1, progress=False)
+    shard = load_shard(a_dir, "shard_00000.npz")
+    a, b = load_demos(a_dir), load_demos(b_dir)
+    assert isinstance(a["rgb"], PackedRows) and isinstance(a["depth"], PackedRows)
+    assert np.array_equal(np.asarray(a["rgb"]), shard["rgb"]) and np.array_equal(np.asarray(a["depth"]), shard["depth"])
+    assert np.array_equal(a["pick"], shard["pick"]) and np.array_equal(a["keypoints"], shard["keypoints"], equal_nan=True)
+    first = load_demos(a_dir, max_n=2)
+    assert len(first["rgb"]) == len(first["pick"]) == len(first["instruction"]) == 2
+    assert np.array_equal(first["rgb"][:], shard["rgb"][:2]) and first["instruction"] == a["instruction"][:2]
+    assert len(load_demos(a_dir, max_n=99)["rgb"]) == 5
+    for bad in (0, -1, 1.5):
+        with pytest.raises(ValueError, match="max-demos must be an integer >= 1"):
+            load_demos(a_dir, bad)
+    both = concat_demos([a, b])
+    assert isinstance(both["rgb"], PackedRows) and len(both["rgb"]) == 8 and both["rgb"].shape == (8, 64, 64, 3)
+    assert all(x is y for x, y in zip(both["rgb"].rows, a["rgb"].rows + b["rgb"].rows))     # shared, not copied
+    assert all(x is y for x, y in zip(both["depth"].rows, a["depth"].rows + b["depth"].rows))
+    assert np.array_equal(both["rgb"][5:], np.asarray(b["rgb"])) and np.array_equal(both["rgb"][[0, 7]][1], b["rgb"][2])
+    assert np.array_equal(both["place"], np.concatenate([a["place"], b["place"]]))
+    assert both["instruction"] == a["instruction"] + b["instruction"]
+    assert both["condition"] == ["train"] * 8
+    with pytest.raises(ValueError, match="rows differ in shape or dtype"):
+        concat_demos([a, {**b, "rgb": PackedRows.pack(np.zeros((3, 32, 32, 3), np.uint8))}])
+
+
+def test_wilson_interval_known_values():
+    """protocol.wilson_interval: the Wilson score interval (percent) of k successes in n trials."""
+    from t2f_lite.data.protocol import wilson_interval
+
+    edge = 100 * 1.96 ** 2 / (10 + 1.96 ** 2)             # 0 of n: the upper end is z^2 / (n + z^2)
+    assert edge == pytest.approx(27.754, abs=1e-3)
+    assert wilson_interval(0, 10) == [0.0, pytest.approx(edge)]
+    assert wilson_interval(10, 10) == [pytest.approx(100 - edge), 100.0]
+    lo, hi = wilson_interval(5, 10)
+    assert lo == pytest.approx(23.659, abs=1e-3) and hi == pytest.approx(76.341, abs=1e-3)
+    lo, hi = wilson_interval(50, 100)                     # narrower with more trials, same centre
+    assert lo == pytest.approx(40.383, abs=1e-3) and hi == pytest.approx(59.617, abs=1e-3)
+    # against the formula written out, at a fractional (effective) count
+    k, n, z = 7.5, 12.5, 1.96
+    p = k / n
+    centre, half = (p + z * z / (2 * n)) / (1 + z * z / n), z * np.sqrt(p * (1 - p) / n + z * z / (4 * n * n)) / (1 + z * z / n)
+    assert wilson_interval(k, n) == [pytest.approx(100 * (centre - half)), pytest.approx(100 * (centre + half))]
+    assert all(np.isnan(wilson_interval(0, 0)))
+
+
+def test_average_cell_means_sums_and_the_effective_count():
+    """protocol.average_cell: figures averaged over the rows, n_steps and episodes summed, sr_ci the
+    Wilson interval of the mean at n_eff = R^2 / sum(1 / n_i)."""
+    from t2f_lite.data.protocol import average_cell, wilson_interval
+
+    cells = [{"sr": 100.0 * k / n, "sr_ci": wilson_interval(k, n), "n_steps": n, "sr_first": f, "mpd": m,
+              "miou": 50.0, "episode_sr": e, "sr_paper": 80.0, "episodes": 10}
+             for k, n, f, m, e in ((9, 10, 100.0, 0.01, 90.0), (10, 40, 20.0, 0.03, 10.0))]
+    avg = average_cell(cells)
+    assert avg["sr"] == pytest.approx(0.5 * (90.0 + 25.0)) and avg["sr_first"] == 60.0
+    assert avg["mpd"] == pytest.approx(0.02) and avg["episode_sr"] == 50.0 and avg["sr_paper"] == 80.0
+    assert avg["n_steps"] == 50 and avg["episodes"] == 20
+    n_eff = 4 / (1 / 10 + 1 / 40)                          # 32 steps' worth of evidence, not 50
+    assert avg["sr_ci"] == pytest.approx(wilson_interval(avg["sr"] / 100 * n_eff, n_eff))
+    same = average_cell([cells[0], cells[0]])              # two equal rows: one rate on 2 n steps
+    assert same["sr_ci"] == pytest.approx(wilson_interval(18, 20))
+    empty = dict(cells[0], n_steps=0)
+    assert all(np.isnan(average_cell([cells[0], empty])["sr_ci"]))
+
+
+def test_evaluate_cells_carry_intervals_step_counts_and_first_steps():
+    """Every evaluate cell: sr inside its Wilson interval sr_ci, the policy's step count n_steps,
+    sr_first (each episode's first policy step) and episodes; the markdown shows "sr [lo, hi]"."""
+    from t2f_lite.data.protocol import average_cell, markdown, sr_text, wilson_interval
+
+    table = evaluate(random_policy(1), episodes=2, conditions=("SI", "UT"), tasks=("DSF", "FCIF"))
+    for c in table:
+        rows = [r for r in table[c] if r != "avg"]
+        for r in rows + ["avg"]:
+            cell = table[c][r]
+            lo, hi = cell["sr_ci"]
+            assert 0.0 <= lo <= cell["sr"] <= hi <= 100.0, (c, r, cell)
+            assert {"sr", "sr_ci", "n_steps", "sr_first", "mpd", "miou", "episode_sr", "sr_paper", "episodes"} <= set(cell)
+        for r in rows:
+            cell = table[c][r]
+            assert cell["episodes"] == 2 and cell["n_steps"] >= 2
+            assert cell["sr_ci"] == wilson_interval(round(cell["sr"] * cell["n_steps"] / 100), cell["n_steps"])
+            assert 0.0 <= cell["sr_first"] <= 100.0
+        assert table[c]["avg"] == average_cell([table[c][r] for r in rows])
+    # UT, FCIF: the expert makes three steps, the policy one per episode
+    assert table["UT"]["FCIF"]["n_steps"] == 2 and table["UT"]["FCIF"]["sr_first"] == table["UT"]["FCIF"]["sr"]
+    oracle = evaluate(stateful(oracle_policy), episodes=2, conditions=("SI",), tasks=("DSF",))["SI"]["DSF"]
+    assert oracle["sr"] == oracle["sr_first"] == 100.0 and oracle["sr_ci"][1] == 100.0
+    text = markdown(table)
+    assert sr_text(table["SI"]["DSF"]) in text and sr_text(table["UT"]["avg"]) in text
+    assert sr_text({"sr": 50.0, "sr_ci": wilson_interval(5, 10)}) == "50.0 [23.7, 76.3]"

@@ -163,70 +163,50 @@ def test_keypoint_captions_name_other_parts_at_their_pixels():
     assert any(ph in caps[3][0] for ph in L.PARTS[names[0][0]]["seen"])
 
 
-def test_keypoint_captions_need_keypoint_pixels():
-    demos = {"rgb": np.zeros((2, 64, 64, 3), np.uint8), "depth": np.ones((2, 64, 64), np.float32),
-             "pick": np.zeros((2, 2), np.float32), "place": np.zeros((2, 2), np.float32),
-             "garment": ["towel"] * 2, "pick_part": ["top_left"] * 2, "place_part": ["centre"] * 2,
-             "condition": ["train"] * 2}
-    with pytest.raises(ValueError, match="keypoint pixels"):
-        pretrain.run(demos, "unused.pt", steps=1, config=TINY, progress=False)
-    with pytest.raises(ValueError, match="captions must be"):
-        pretrain.run(demos, "unused.pt", steps=1, config=TINY, progress=False, captions="all")
-
-
 def test_pretraining_is_deterministic_and_resumes(tmp_path):
+    """The same seed gives the same encoder; a run of 1 step resumed to 2 ends where a run of 2
+    steps does; a resumed run with another loss or seed is refused; a checkpoint records its run."""
     from t2f_lite.data.dataset import make_shard
     from t2f_lite.training.demos import demos_from_records
 
-    demos = demos_from_records(make_shard("train", 0, 0, 6, size=64, outcomes=True))
-    a = pretrain.run(demos, tmp_path / "a.pt", steps=2, batch=4, config=TINY, progress=False, outcomes=True)
-    b = pretrain.run(demos, tmp_path / "b.pt", steps=1, batch=4, config=TINY, progress=False, outcomes=True)
-    b = pretrain.run(demos, tmp_path / "b.pt", steps=2, batch=4, config=TINY, progress=False,
-                     outcomes=True)                                                         # resumed
-    assert a["step"] == b["step"] == 2 and a["captions"] == "keypoints"
+    demos = demos_from_records(make_shard("train", 0, 0, 6, size=64))
+    a = pretrain.run(demos, tmp_path / "a.pt", steps=2, batch=4, config=TINY, progress=False)
+    b = pretrain.run(demos, tmp_path / "b.pt", steps=1, batch=4, config=TINY, progress=False)
+    assert b["step"] == 1
+    b = pretrain.run(demos, tmp_path / "b.pt", steps=2, batch=4, config=TINY, progress=False)    # resumed
+    assert a["step"] == b["step"] == 2 and len(a["history"]) == 2
     for k in a["state_dict"]:
         assert torch.allclose(a["state_dict"][k], b["state_dict"][k], atol=1e-6), k
-    assert a["outcomes"] is True and "after_rgb" in demos
-    with pytest.raises(ValueError, match="captions=keypoints"):          # no mixing of runs
-        pretrain.run(demos, tmp_path / "b.pt", steps=3, batch=4, config=TINY, progress=False,
-                     captions="steps", outcomes=False)
-    with pytest.raises(ValueError, match="outcomes=True; resuming"):
-        pretrain.run(demos, tmp_path / "b.pt", steps=3, batch=4, config=TINY, progress=False)
-    # without outcomes (the default) the pool is the before-observations only: another run
-    c = pretrain.run(demos, tmp_path / "c.pt", steps=2, batch=4, config=TINY, progress=False)
-    assert c["outcomes"] is False
+    saved = torch.load(tmp_path / "a.pt", weights_only=True)
+    assert saved["format"] == pretrain.FORMAT and saved["step"] == 2 and saved["loss_kind"] == "sigmoid"
+    assert saved["seed"] == 0 and saved["config"] == TINY.to_dict()
+    assert not {"captions", "outcomes"} & set(saved)
+    with pytest.raises(ValueError, match="pretrained with loss=sigmoid seed=0; resuming with loss=softmax "
+                                         "seed=0 would mix runs"):
+        pretrain.run(demos, tmp_path / "b.pt", steps=3, batch=4, config=TINY, progress=False, loss="softmax")
+    with pytest.raises(ValueError, match="resuming with loss=sigmoid seed=1"):
+        pretrain.run(demos, tmp_path / "b.pt", steps=3, batch=4, config=TINY, progress=False, seed=1)
+    c = pretrain.run(demos, tmp_path / "c.pt", steps=2, batch=4, config=TINY, progress=False, seed=1)
     assert any(not torch.equal(a["state_dict"][k], c["state_dict"][k]) for k in a["state_dict"])
-    # outcomes need the after-step arrays and keypoint captions: clear errors
-    no_after = {k: v for k, v in demos.items() if not k.startswith("after_")}
-    with pytest.raises(ValueError, match="after-step observations"):
-        pretrain.run(no_after, tmp_path / "d.pt", steps=1, config=TINY, progress=False, outcomes=True)
-    with pytest.raises(ValueError, match="needs captions='keypoints'"):
-        pretrain.run(demos, tmp_path / "d.pt", steps=1, config=TINY, progress=False, captions="steps",
-                     outcomes=True)
+    enc_cfg, sd = pretrain.load_backbone(tmp_path / "a.pt")       # what `train --init` reads
+    assert enc_cfg == TINY.to_dict() and all(torch.equal(sd[k], a["state_dict"][k]) for k in sd)
 
 
-def test_random_parts_name_the_outcome_keypoints():
-    from t2f_lite.sim.garments import keypoint_names
-
-    rng = np.random.default_rng(0)
-    kp = np.random.default_rng(1).uniform(0, 64, (3, 9, 2)).astype(np.float32)
-    garments = ["towel", "tshirt", "trousers"]
-    ps, qs, uv = captions.random_parts(garments, kp, rng)
-    for i, g in enumerate(garments):
-        names = keypoint_names(g)
-        assert ps[i] != qs[i] and ps[i] in names and qs[i] in names
-        assert np.array_equal(uv[i], kp[i, [names.index(ps[i]), names.index(qs[i])]])
-
-
-def test_pretrain_cli_joins_data_folders(tmp_path, capsys):
-    """`pretrain --data A B` pretrains on both folders (demos.concat_demos), as `train --data A B`."""
+def test_pretrain_cli_joins_data_folders(tmp_path, capsys, monkeypatch):
+    """`pretrain --data A B` pretrains on both folders (demos.concat_demos), as `train --data A B`;
+    the torch threads are set before the command (`python -m t2f_lite --threads 1 pretrain ...`)."""
+    monkeypatch.setenv("T2F_THREADS", "2")                 # main sets it; restored after the test
     from t2f_lite.commands.main import main
     from t2f_lite.data.dataset import generate
 
     generate(tmp_path / "a", 3, seed=1, workers=1, progress=False)
     generate(tmp_path / "b", 2, seed=2, workers=1, progress=False)
-    rc = main(["pretrain", "--data", str(tmp_path / "a"), str(tmp_path / "b"), "--steps", "1",
-               "--batch", "4", "--out", str(tmp_path / "s.pt"), "--threads", "1"])
+    rc = main(["--threads", "1", "pretrain", "--data", str(tmp_path / "a"), str(tmp_path / "b"), "--steps",
+               "1", "--batch", "4", "--out", str(tmp_path / "s.pt")])
     out = capsys.readouterr().out
     assert rc == 0 and f"loaded 5 demonstrations from {tmp_path / 'a'}, {tmp_path / 'b'}" in out
-    assert (tmp_path / "s.pt").is_file()
+    assert "pretrained SigLIP-lite (sigmoid) for 1 steps" in out
+    ck = torch.load(tmp_path / "s.pt", weights_only=True)
+    assert ck["step"] == 1 and ck["loss_kind"] == "sigmoid"
+    assert main(["pretrain", "--threads", "1"]) == 2                    # --threads goes before the command
+    assert "unrecognized arguments: --threads" in capsys.readouterr().err

@@ -1,5 +1,5 @@
 """Grounding maps (t2f_lite.perception.grounding): the noun phrase of a segment, the map's shape and range, the
-decoder's extra channel, and old checkpoints without it."""
+decoder's extra channel, the grounding prior and the grounding losses."""
 from __future__ import annotations
 
 import numpy as np
@@ -78,7 +78,8 @@ def test_models_with_and_without_grounding(tmp_path):
                          L.build_vocab(), 32)
     x = torch.randn(1, 4, 64, 64)
     for grounding in (True, False):
-        m = M.build_model({**tiny, "grounding": grounding}).eval()
+        # no maps, no prior (DEFAULT_CONFIG's prior 4 needs them)
+        m = M.build_model({**tiny, "grounding": grounding, **({} if grounding else {"prior": 0.0})}).eval()
         out = m.features(x, ids)
         assert len(out) == (3 if grounding else 2)
         if grounding:
@@ -88,11 +89,8 @@ def test_models_with_and_without_grounding(tmp_path):
         assert back.grounding == grounding
         with torch.no_grad():
             assert torch.allclose(back(x, ids)[0], m(x, ids)[0])
-    # a checkpoint written before the option existed (no "grounding" key) loads without maps
-    ck = torch.load(tmp_path / "m.pt", weights_only=True)
-    ck["config"].pop("grounding")
-    torch.save(ck, tmp_path / "old.pt")
-    assert M.load_model(tmp_path / "old.pt").grounding is False
+        if not grounding:
+            assert m(x, ids, return_grounding=True)[2] is None and m.pick_decoder.ground_channels == 0
 
 
 def test_grounding_loss_is_lowest_on_the_pixels():
@@ -112,14 +110,14 @@ def test_grounding_loss_is_lowest_on_the_pixels():
 def test_grounding_prior_adds_weighted_log_map(tmp_path):
     """model.grounding_prior: logits + prior * log(upsampled G, floored); the same weights with
     prior 0 and 2 differ by exactly that term; bad weights and a prior without maps are errors;
-    checkpoints written before the option load without a prior."""
+    the prior is saved with the checkpoint."""
     tiny = {"encoder": dict(image_size=64, patch=16, dim=16, vision_layers=1, text_layers=1, heads=2,
                             mlp_ratio=2.0), "d_h": 4, "channels": 4}
     ids = tokenize_batch(["Grasp the top left corner of the towel and place it to the centre"] * 2,
                          L.build_vocab(), 32)
     x = torch.randn(2, 4, 64, 64)
     m = M.build_model({**tiny, "prior": 2.0}).eval()
-    assert m.prior == 2.0 and M.DEFAULT_CONFIG["prior"] == 0.0          # an option, off by default
+    assert m.prior == 2.0 and M.DEFAULT_CONFIG["prior"] == 4.0          # the shipped checkpoints' weight
     with torch.no_grad():
         lp2, lq2, g = m(x, ids, return_grounding=True)
         m.prior = 0.0
@@ -133,19 +131,20 @@ def test_grounding_prior_adds_weighted_log_map(tmp_path):
         M.build_model({**tiny, "grounding": False, "prior": 1.0})
     with pytest.raises(ValueError, match="finite weight >= 0"):
         M.build_model({**tiny, "prior": -1.0})
-    assert M.build_model({**tiny, "grounding": False}).prior == 0.0     # no maps: no prior
+    assert M.build_model({**tiny, "grounding": False, "prior": 0.0}).prior == 0.0     # no maps: no prior
     m.prior = 2.0
     M.save_model(m, tmp_path / "m.pt")
     ck = torch.load(tmp_path / "m.pt", weights_only=True)
-    assert M.load_model(tmp_path / "m.pt").prior == 2.0
-    ck["config"].pop("prior")
-    torch.save(ck, tmp_path / "old.pt")
-    assert M.load_model(tmp_path / "old.pt").prior == 0.0
+    assert M.load_model(tmp_path / "m.pt").prior == 2.0 and ck["config"]["prior"] == 2.0
+    ck["config"]["prior"] = 0.0
+    torch.save(ck, tmp_path / "off.pt")
+    assert M.load_model(tmp_path / "off.pt").prior == 0.0
 
 
 def test_part_grounding_loss_scores_other_keypoints(tmp_path):
     """losses.part_grounding_loss: finite, deterministic in the rng, trains the text adapters, and
-    lower when G sits on the drawn keypoints than elsewhere; train.run needs keypoint pixels."""
+    lower when G sits on the drawn keypoints than elsewhere; train.run refuses more parts than the
+    smallest garment has besides its pick and place parts."""
     from t2f_lite.data.dataset import make_shard
     from t2f_lite.training import train
 
@@ -180,6 +179,8 @@ def test_part_grounding_loss_scores_other_keypoints(tmp_path):
     assert right < wrong
     with pytest.raises(ValueError, match="'grounding_parts' must be between 0 and"):
         train.run(demos, tmp_path / "m.pt", {**tiny, "grounding_parts": 99}, steps=1, batch=2, progress=False)
-    no_kp = {k: v for k, v in demos.items() if k != "keypoints"}
-    with pytest.raises(ValueError, match="--grounding-parts 0"):
-        train.run(no_kp, tmp_path / "m.pt", {**tiny, "grounding_parts": 2}, steps=1, batch=2, progress=False)
+    with pytest.raises(ValueError, match="'grounding_parts' must be between 0 and"):
+        train.run(demos, tmp_path / "m.pt", {**tiny, "grounding_parts": -1}, steps=1, batch=2, progress=False)
+    assert not (tmp_path / "m.pt").exists()
+    model = train.run(demos, tmp_path / "k.pt", {**tiny, "grounding_parts": 3}, steps=1, batch=2, progress=False)
+    assert model.config["grounding_parts"] == 3 and model.meta["steps"] == 1

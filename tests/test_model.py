@@ -179,12 +179,26 @@ def test_ablation_pixel_table_and_markdown():
     px = ablate.pixel_table(M.build_model(TINY).eval(), held)
     assert set(px) == {"SI", "UT"}
     assert all(np.isfinite(px[c][k]) for c in px for k in ("pick_median_px", "place_median_px"))
-    table = {c: {t: {"sr": 50.0} for t in ("DSF", "DTF", "FCIF", "TSF", "TF")} for c in ("SI", "UI", "UT")}
-    text = ablate.markdown({"dora": {"table": table, "steps": 7, "trainable_pct": 4.4, "pixels": px,
-                                     "context": 5}}, 1.0, 2, 0, 100)
-    assert "| SigLIP-lite (sigmoid) | Cross-Attn | 50.0" in text and "| DoRA | 4.40 |" in text
-    row = f"| DoRA (sigmoid, cross) | 5 | {px['SI']['pick_median_px']:.1f} |"
-    assert row in text and "dora 7" in text
+    from t2f_lite.data.protocol import average_cell, wilson_interval
+
+    cell = {"sr": 50.0, "sr_ci": wilson_interval(5, 10), "n_steps": 10, "episodes": 10}
+    table = {c: {t: dict(cell) for t in ("DSF", "DTF", "FCIF", "TSF", "TF")} for c in ("SI", "UI", "UT")}
+    for c in table:
+        table[c]["avg"] = average_cell([table[c][t] for t in ("DSF", "DTF", "FCIF", "TSF", "TF")])
+    assert table["SI"]["avg"]["n_steps"] == 50 and table["SI"]["avg"]["sr"] == 50.0
+    text = ablate.markdown({"dora": {"table": table, "steps": 7, "trainable_pct": 4.4, "pixels": px}},
+                           10, 2, 100)
+    lo, hi = wilson_interval(25, 50)              # five rows of 10 steps: the effective count is 50
+    avg = f"50.0 [{lo:.1f}, {hi:.1f}] (n 50)"
+    assert f"| II, III | DoRA (the quick recipe) | 4.40 | {avg} | {avg} | {avg} | 50.0 |" in text
+    assert f"{ablate.QUICK_STEPS} steps, seed 2, 100 training demonstrations" in text
+    assert "with 10 episodes per task" in text
+    row = f"| DoRA (the quick recipe) | {px['SI']['pick_median_px']:.1f} | {px['SI']['place_median_px']:.1f} |"
+    assert row in text
+    with pytest.raises(ValueError, match="--episodes must be >= 10"):
+        ablate.check_cells(["dora"], ablate.MIN_EPISODES - 1)
+    with pytest.raises(ValueError, match="allowed: dora none"):
+        ablate.check_cells([], 10)
 
 
 def test_fine_tuning_starts_from_the_init_checkpoint(tmp_path, demos):
@@ -217,28 +231,49 @@ def test_train_cli_init_errors_are_clear(tmp_path, capsys):
 
     missing = str(tmp_path / "missing.pt")
     assert main(["train", "--init", missing, "--steps", "1"]) == 2
-    assert f"no checkpoint at {missing}" in capsys.readouterr().out
+    err = capsys.readouterr().err
+    assert f"--init {missing}: no such file" in err and "benchmark, full" in err
     (tmp_path / "damaged.pt").write_bytes(b"not a checkpoint")
     assert main(["train", "--init", str(tmp_path / "damaged.pt"), "--steps", "1"]) == 2
     assert "is damaged or not a t2f_lite checkpoint" in capsys.readouterr().err
+    torch.save({"format": "something else"}, tmp_path / "other.pt")
+    assert main(["train", "--init", str(tmp_path / "other.pt"), "--steps", "1"]) == 2
+    assert "neither a SigLIP-lite backbone" in capsys.readouterr().err
 
 
-def test_fine_tuning_options_default_to_the_init_checkpoint(tmp_path, demos):
-    """`train --init CK` keeps CK's prior, part loss and mirror option unless a flag says otherwise;
-    a fresh run takes DEFAULT_CONFIG's."""
-    def given(*flags):
-        return train_command.tune_options(train_command.parser().parse_args(["--init", "ck.pt", *flags]))
-
-    assert given() == {}
-    assert given("--prior", "2", "--no-mirror-detail") == {"prior": 2.0, "mirror_detail": False}
-    assert given("--mirror-detail", "--grounding-parts", "1") == {"mirror_detail": True, "grounding_parts": 1}
-    cfg = {**TINY, "prior": 4.0, "grounding_parts": 3, "mirror_detail": True}
+def test_fine_tuning_takes_the_command_lines_options_and_prints_the_changes(tmp_path, demos, capsys):
+    """`train --init CK`: the options that change no parameter's shape (train.TUNE_KEYS) are this
+    run's (their defaults are DEFAULT_CONFIG's, the shipped configuration), CK's architecture is kept,
+    and the options that differ from CK's are printed; the meta records the init file."""
+    a = train_command.parser().parse_args([])
+    assert (a.steps, a.init, a.device, a.lr, a.seed) == (train.QUICK_STEPS, None, "cpu", 1e-3, 0)
+    cfg = {**TINY, "prior": 0.0, "grounding_parts": 0, "mirror_detail": False}
     train.run(demos, tmp_path / "base.pt", cfg, steps=1, batch=4, progress=False)
     ck = torch.load(tmp_path / "base.pt", weights_only=True)
-    kept = train.init_config(ck, given())
-    assert (kept["prior"], kept["grounding_parts"], kept["mirror_detail"]) == (4.0, 3, True)
-    off = train.init_config(ck, given("--no-mirror-detail", "--prior", "0"))
-    assert (off["prior"], off["grounding_parts"], off["mirror_detail"]) == (0.0, 3, False)
+    run_cfg = {k: v for k, v in M.DEFAULT_CONFIG.items() if k != "encoder"}
+    meta = {}
+    new, backbone, init = train_command.start_from(str(tmp_path / "base.pt"), dict(run_cfg), meta)
+    assert (new["prior"], new["grounding_parts"], new["mirror_detail"]) == (4.0, 3, True)
+    assert new["encoder"] == ck["config"]["encoder"] and backbone is None
+    assert init.keys() == ck["state_dict"].keys() and all(torch.equal(init[k], ck["state_dict"][k]) for k in init)
+    out = capsys.readouterr().out
+    assert "changed options: grounding_parts 0 -> 3, prior 0.0 -> 4.0, mirror_detail False -> True" in out
+    assert meta["init"]["path"] == str(tmp_path / "base.pt") and len(meta["init"]["md5"]) == 32
+    same, _, _ = train_command.start_from(str(tmp_path / "base.pt"), {**run_cfg, "prior": 0.0, "grounding_parts": 0,
+                                                                       "mirror_detail": False}, {})
+    assert "changed options" not in capsys.readouterr().out and same["prior"] == 0.0
+    kept = train.init_config(ck, {"prior": 0.0, "grounding_parts": 0, "mirror_detail": False})
+    assert (kept["prior"], kept["grounding_parts"], kept["mirror_detail"]) == (0.0, 0, False)
+
+
+def test_start_without_init_is_the_shipped_frozen_encoder():
+    """No --init: the encoder config and weights of model.frozen_backbone(), fresh adapters on it."""
+    meta = {}
+    cfg, backbone, init = train_command.start_from(None, {"prior": 4.0}, meta)
+    enc_cfg, want = M.frozen_backbone()
+    assert init is None and cfg["encoder"] == enc_cfg and cfg["prior"] == 4.0
+    assert backbone.keys() == want.keys() and all(torch.equal(backbone[k], want[k]) for k in want)
+    assert "frozen" in meta["backbone"]
 
 
 def test_mirror_detail_option_roundtrip(tmp_path):
@@ -246,23 +281,25 @@ def test_mirror_detail_option_roundtrip(tmp_path):
     assert m.detail.mirror and all(b.mirror for b in m.detail.context)
     M.save_model(m, tmp_path / "m.pt")
     assert M.load_model(tmp_path / "m.pt").detail.mirror
-    # a checkpoint from before the option has no key: loaded with the kernels as trained
-    ck = torch.load(tmp_path / "m.pt", weights_only=True)
-    del ck["config"]["mirror_detail"]
-    torch.save(ck, tmp_path / "old.pt")
-    assert not M.load_model(tmp_path / "old.pt").detail.mirror
+    off = M.build_model({**TINY, "mirror_detail": False})
+    assert not off.detail.mirror and not any(b.mirror for b in off.detail.context)
+    M.save_model(off, tmp_path / "off.pt")
+    assert not M.load_model(tmp_path / "off.pt").detail.mirror
     # fine-tuning may switch it on (no parameter changes shape)
+    ck = torch.load(tmp_path / "off.pt", weights_only=True)
     assert train.init_config(ck, {"mirror_detail": True})["mirror_detail"] is True
 
 
 def test_concat_demos_joins_folders(demos):
-    """demos.concat_demos (`train --data A B`): arrays and lists joined in order; a key one part
-    lacks is dropped."""
+    """demos.concat_demos (`train --data A B`) of in-memory records: arrays and lists joined in order;
+    one part is returned as it is."""
     both = concat_demos([demos, demos])
-    assert len(both["rgb"]) == 2 * len(demos["rgb"]) == len(both["instruction"])
-    assert np.array_equal(both["pick"][len(demos["rgb"]):], demos["pick"])
-    no_kp = {k: v for k, v in demos.items() if k != "keypoints"}
-    assert "keypoints" not in concat_demos([demos, no_kp])
+    n = len(demos["rgb"])
+    assert len(both["rgb"]) == 2 * n == len(both["instruction"]) and set(both) == set(demos)
+    assert np.array_equal(both["pick"][n:], demos["pick"]) and np.array_equal(both["rgb"][n:], demos["rgb"])
+    assert np.array_equal(both["keypoints"][:n], demos["keypoints"])
+    assert both["instruction"] == demos["instruction"] * 2
+    assert concat_demos([demos]) is demos
     with pytest.raises(ValueError, match="at least one"):
         concat_demos([])
 
@@ -276,18 +313,21 @@ def test_training_options_are_checked_before_any_work(tmp_path, demos, capsys):
                           ({"steps": 1, "batch": 0}, "batch must be"),
                           ({"steps": 1, "save_every": 0}, "save-every must be"),
                           ({"steps": 1, "threads": 0}, "threads must be"),
-                          ({"minutes": -1.0}, "minutes must be a number > 0"),
                           ({"steps": 1, "lr": float("nan")}, "lr must be"),
                           ({"steps": 1, "seed": -2}, "seed must be")):
         with pytest.raises(ValueError, match=match):
             train.run(demos, tmp_path / "m.pt", TINY, progress=False, **kwargs)
         with pytest.raises(ValueError, match=match):
             pretrain.run(demos, tmp_path / "s.pt", progress=False, **kwargs)
+    with pytest.raises(ValueError, match="steps must be an integer >= 1"):
+        train.run(demos, tmp_path / "m.pt", TINY, steps=None, progress=False)      # a step budget only
     assert not (tmp_path / "m.pt").exists() and not (tmp_path / "s.pt").exists()
     assert main(["train", "--out", str(tmp_path), "--steps", "1"]) == 2
     assert "is a folder" in capsys.readouterr().out
     assert main(["ablate", "--cells", "bogus"]) == 2
-    assert "allowed: none lora" in capsys.readouterr().err
+    assert "allowed: dora none lora ia3 full transformer softmax random" in capsys.readouterr().err
+    assert main(["ablate", "--cells", "dora", "--episodes", "3"]) == 2
+    assert "--episodes must be >= 10" in capsys.readouterr().err
     with pytest.raises(ValueError, match="max-demos must be"):
         load_demos(tmp_path, 0)
 
@@ -304,52 +344,127 @@ def test_bench_pixels_distances(demos):
                for k in ("pick", "place", "g_pick", "g_place"))
     assert e["pick"].max() <= 64 * np.sqrt(2)
     assert bench_options("pixels", pixels.__doc__, ["--n", "5", "--seed", "2"]) == {
-        "fast": False, "checkpoint": "benchmark", "n": 5, "seed": 2}
+        "fast": False, "checkpoint": "benchmark", "n": 5, "seed": 2, "split": "test"}
     with pytest.raises(ValueError, match="--n must be"):
         pixels.run(n=0)
 
 
-def test_occluders_lay_flaps_on_copies(demos):
-    """occluders.occlude_batch: p = 0 returns the inputs untouched and draws nothing; p = 1 draws a
-    flap on each image (at most one), one layer above the cloth, clear of the pick pixel, on copies
-    (the inputs stay as they were); the same generator seed gives the same images; a probability
-    outside [0, 1] is refused. The labels are not its business: make_batch keeps them."""
-    from t2f_lite.sim.camera import CAMERA_HEIGHT_M
-    from t2f_lite.sim.cloth import THICKNESS_M
-    from t2f_lite.training.occluders import PICK_CLEAR_PX, occlude_batch
-
-    rgb, depth, pick = demos["rgb"][:4], demos["depth"][:4], demos["pick"][:4]
-    rgb0, depth0 = rgb.copy(), depth.copy()
-    garments = demos["garment"][:4]
-    rng = np.random.default_rng(0)
-    same = occlude_batch(rgb, depth, garments, pick, 0.0, rng)
-    assert same[0] is rgb and same[1] is depth
-    assert rng.integers(1 << 30) == np.random.default_rng(0).integers(1 << 30)     # nothing drawn
-    a = occlude_batch(rgb, depth, garments, pick, 1.0, np.random.default_rng(5))
-    b = occlude_batch(rgb, depth, garments, pick, 1.0, np.random.default_rng(5))
-    assert np.array_equal(a[0], b[0]) and np.array_equal(a[1], b[1])
-    size = rgb.shape[1]
-    yy, xx = np.mgrid[0:size, 0:size]
-    drawn = 0
-    for i in range(4):
-        changed = np.any(a[0][i] != rgb[i], axis=-1) | (a[1][i] != depth[i])
-        if not changed.any():
-            continue
-        drawn += 1
-        assert (depth[i][changed] < CAMERA_HEIGHT_M - 1e-6).all()            # on the cloth only
-        assert np.allclose(a[1][i][changed], depth[i][changed].min() - THICKNESS_M)
-        near = (xx - pick[i, 0]) ** 2 + (yy - pick[i, 1]) ** 2 <= (PICK_CLEAR_PX * size / 224) ** 2
-        assert not (changed & near).any()
-    assert drawn >= 2
-    assert np.array_equal(rgb0, rgb) and np.array_equal(depth0, depth)       # inputs not modified
-    with pytest.raises(ValueError, match="probability in \\[0, 1\\]"):
-        occlude_batch(rgb, depth, garments, pick, 1.5, rng)
+@pytest.mark.parametrize("name", list(M.CHECKPOINTS))
+def test_default_config_is_the_shipped_checkpoints_config(name):
+    """DEFAULT_CONFIG (what `train` with no option builds) is each shipped checkpoint's config, key
+    for key (the vocabulary aside, which travels with the checkpoint)."""
+    ck = torch.load(M.CHECKPOINTS[name], weights_only=True)
+    config = {k: v for k, v in ck["config"].items() if k != "vocab"}
+    assert config == M.DEFAULT_CONFIG
+    assert (M.DEFAULT_CONFIG["prior"], M.DEFAULT_CONFIG["grounding_parts"], M.DEFAULT_CONFIG["context"]) == (4.0, 3, 5)
+    assert M.DEFAULT_CONFIG["mirror_detail"] is True and M.DEFAULT_CONFIG["grounding"] is True
+    assert not {"gate", "occluders", "augment"} & set(ck["config"])
+    assert M.build_model().config["encoder"] == ck["config"]["encoder"]
 
 
-def test_a_run_saved_before_a_new_config_key_still_resumes(tmp_path, demos):
-    """A resumable checkpoint without a key added later (LEGACY_DEFAULTS, e.g. "occluders") resumes."""
-    train.run(demos, tmp_path / "r.pt", TINY, steps=2, batch=4, progress=False)
-    ck = torch.load(tmp_path / "r.pt", weights_only=True)
-    del ck["config"]["occluders"]
-    torch.save(ck, tmp_path / "r.pt")
-    assert train.run(demos, tmp_path / "r.pt", TINY, steps=3, batch=4, progress=False).meta["steps"] == 3
+def test_shipped_checkpoints_predict_as_recorded():
+    """Both shipped checkpoints give, bit for bit, the predictions recorded in
+    tests/data/shipped_predictions.json (one torch thread; six training observations of seed 7):
+    the pick / place pixels and the SHA-256 of each heatmap's bytes."""
+    import hashlib
+    import json
+
+    want = json.loads((Path(__file__).parent / "data" / "shipped_predictions.json").read_text())
+    threads = torch.get_num_threads()
+    torch.set_num_threads(1)
+    try:
+        recs = make_shard("train", 7, 0, 6)
+        got = {}
+        for name in ("benchmark", "full"):
+            m = M.load_model(name)
+            rows = []
+            for r in recs:
+                p = M.predict(m, r["rgb"], r["depth"], r["instruction"])
+                rows.append({"instruction": r["instruction"], "pick": p["pick"], "place": p["place"],
+                             "heat_pick_sha256": hashlib.sha256(p["heat_pick"].tobytes()).hexdigest(),
+                             "heat_place_sha256": hashlib.sha256(p["heat_place"].tobytes()).hexdigest()})
+            got[name] = rows
+    finally:
+        torch.set_num_threads(threads)
+    assert set(want) == {"benchmark", "full"} and all(len(want[k]) == 6 for k in want)
+    for name in want:
+        for g, w in zip(got[name], want[name]):
+            assert g["instruction"] == w["instruction"]
+            assert list(g["pick"]) == w["pick"] and list(g["place"]) == w["place"], (name, g["instruction"])
+            assert g["heat_pick_sha256"] == w["heat_pick_sha256"], (name, g["instruction"])
+            assert g["heat_place_sha256"] == w["heat_place_sha256"], (name, g["instruction"])
+    assert got["benchmark"] != got["full"]                  # two different models
+
+
+def test_load_model_refuses_incomplete_or_unknown_configs(tmp_path):
+    """A checkpoint's config must have every DEFAULT_CONFIG key and no other (vocab aside): a clear
+    ValueError names the key and lists what is allowed."""
+    M.save_model(M.build_model(TINY), tmp_path / "m.pt")
+    ck = torch.load(tmp_path / "m.pt", weights_only=True)
+    assert M.load_model(tmp_path / "m.pt").config == ck["config"]
+    for key in ("prior", "mirror_detail", "grounding", "encoder"):
+        broken = {**ck, "config": {k: v for k, v in ck["config"].items() if k != key}}
+        torch.save(broken, tmp_path / "missing.pt")
+        with pytest.raises(ValueError, match=rf"incomplete config: no {key} \(a checkpoint needs every key of "
+                                             r"DEFAULT_CONFIG: encoder, peft"):
+            M.load_model(tmp_path / "missing.pt")
+    for key in ("gate", "occluders", "augment", "bogus"):
+        torch.save({**ck, "config": {**ck["config"], key: 0.0}}, tmp_path / "unknown.pt")
+        with pytest.raises(ValueError, match=rf"config keys this version does not know: {key} \(allowed: encoder, "
+                                             r".*, vocab\)"):
+            M.load_model(tmp_path / "unknown.pt")
+    no_vocab = {**ck, "config": {k: v for k, v in ck["config"].items() if k != "vocab"}}
+    torch.save(no_vocab, tmp_path / "novocab.pt")
+    assert M.load_model(tmp_path / "novocab.pt").vocab == M.load_model(tmp_path / "m.pt").vocab
+
+
+def test_frozen_backbone_is_the_checkpoints_encoder_without_adapters():
+    """model.frozen_backbone: a SigLIP-lite state dict that loads (strictly) into a fresh SigLIPLite
+    and holds the checkpoint's base weights (the DoRA layers' frozen base); the same for the
+    benchmark and the full checkpoint (the full one was fine-tuned with the encoder frozen)."""
+    from t2f_lite.perception.encoder import EncoderConfig, SigLIPLite
+
+    assert M.DEFAULT_BACKBONE == "benchmark"
+    backbones = {}
+    for name in M.CHECKPOINTS:
+        cfg, sd = M.frozen_backbone(name)
+        state = torch.load(M.CHECKPOINTS[name], weights_only=True)["state_dict"]
+        assert cfg == M.DEFAULT_CONFIG["encoder"]
+        enc = SigLIPLite(EncoderConfig(**cfg))
+        enc.load_state_dict(sd)                                       # strict: every key, no other
+        assert not any(s in k for k in sd for s in ("lora_", "magnitude", "ia3"))
+        for k, v in sd.items():
+            head, _, leaf = k.rpartition(".")
+            src = [c for c in (f"encoder.{k}", f"encoder.{head}.base.{leaf}") if c in state]
+            assert len(src) == 1, k
+            assert torch.equal(v, state[src[0]]), k
+        n_base = sum(1 for k in sd if f"encoder.{k.rpartition('.')[0]}.base.{k.rpartition('.')[2]}" in state)
+        assert n_base == 4 * (cfg["vision_layers"] + cfg["text_layers"])   # q and v: weight and bias
+        backbones[name] = sd
+    a, b = backbones["benchmark"], backbones["full"]
+    assert a.keys() == b.keys() and all(torch.equal(a[k], b[k]) for k in a)
+    assert M.frozen_backbone()[1].keys() == a.keys()
+
+
+def test_resolve_device_and_the_device_option(capsys):
+    """options.resolve_device: cpu, auto (cpu without CUDA), cuda only with a CUDA device, any other
+    name refused; `train --device cuda` without one exits 2 with the message, before any work."""
+    from t2f_lite.commands.main import main
+    from t2f_lite.training.options import DEVICES, resolve_device
+
+    assert DEVICES == ("auto", "cpu", "cuda")
+    assert resolve_device("cpu") == torch.device("cpu") and resolve_device() == torch.device("cpu")
+    with pytest.raises(ValueError, match="device must be one of auto, cpu, cuda, got 'gpu'"):
+        resolve_device("gpu")
+    with pytest.raises(ValueError, match="device must be one of"):
+        resolve_device("cuda:0")
+    if torch.cuda.is_available():
+        pytest.skip("this machine has CUDA: the cpu-only branch cannot be checked here")
+    assert resolve_device("auto") == torch.device("cpu")
+    with pytest.raises(ValueError, match=r"--device cuda: this torch sees no CUDA device .*use --device cpu or auto"):
+        resolve_device("cuda")
+    assert main(["train", "--device", "cuda", "--steps", "1", "--data", "nowhere"]) == 2
+    err = capsys.readouterr().err
+    assert "error: --device cuda: this torch sees no CUDA device" in err
+    assert main(["train", "--device", "gpu"]) == 2                     # argparse's choices
+    assert "invalid choice: 'gpu'" in capsys.readouterr().err

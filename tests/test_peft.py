@@ -382,3 +382,43 @@ def test_deterministic():
     (ya, sa), (yb, sb), (yc, sc) = run(7), run(7), run(8)
     assert torch.equal(ya, yb) and all(torch.equal(sa[k], sb[k]) for k in sa)
     assert not torch.equal(ya, yc) and any(not torch.equal(sa[k], sc[k]) for k in sa)
+
+
+@pytest.mark.parametrize("kind", ["dora", "lora", "ia3"])
+def test_remove_adapters_gives_back_the_backbone(kind):
+    """peft.remove_adapters, the inverse of inject_adapters: every adapter replaced by its frozen base
+    nn.Linear (the same object), so the model has the backbone's state dict keys and weights and
+    computes the backbone's output, whatever the adapters learned; a merged adapter is refused."""
+    backbone = _tiny()
+    want = {k: v.clone() for k, v in backbone.state_dict().items()}
+    x = torch.randn(2, 5, 3, dtype=torch.float64)
+    y0 = backbone(x).detach()
+    model = inject_adapters(copy.deepcopy(backbone), kind=kind, r=2, alpha=4.0)
+    bases = {n: m.base for n, m in model.named_modules() if isinstance(m, peft.ADAPTER_TYPES)}
+    assert len(bases) == 4
+    for _, m in model.named_modules():
+        if isinstance(m, peft.ADAPTER_TYPES):
+            _perturb(m, seed=5)
+    assert (model(x) - y0).abs().max() > 1e-4                          # the adapters act
+    assert peft.remove_adapters(model) is model
+    assert not any(isinstance(m, peft.ADAPTER_TYPES) for m in model.modules())
+    assert all(model.get_submodule(n) is b and type(b) is nn.Linear for n, b in bases.items())
+    sd = model.state_dict()
+    assert sd.keys() == want.keys() and all(torch.equal(sd[k], want[k]) for k in want)
+    torch.testing.assert_close(model(x), y0, atol=0, rtol=0)
+    fresh = _tiny(seed=3)
+    fresh.load_state_dict(sd)                                          # strict: a backbone state dict
+    torch.testing.assert_close(fresh(x), y0, atol=0, rtol=0)
+    again = inject_adapters(model, kind=kind, r=2, alpha=4.0)          # and adapters can go on again
+    torch.testing.assert_close(again(x), y0)
+    assert peft.remove_adapters(_tiny()).state_dict().keys() == want.keys()     # no adapters: unchanged
+
+
+def test_remove_adapters_refuses_a_merged_adapter():
+    model = inject_adapters(_tiny(), kind="dora", r=2, alpha=4.0)
+    merge(model.layers[1].v_proj)
+    with pytest.raises(ValueError, match="remove_adapters: layers.1.v_proj is merged; unmerge it first"):
+        peft.remove_adapters(model)
+    unmerge(model.layers[1].v_proj)
+    peft.remove_adapters(model)
+    assert type(model.layers[1].v_proj) is nn.Linear
