@@ -161,6 +161,12 @@ def test_rendered_copies_are_small_and_have_sources():
     assert not orphans, f"docs/notebooks/ holds copies of no notebook: {orphans}"
     total = sum(p.stat().st_size for p in copies)
     assert total <= RENDERED_MAX_BYTES, f"docs/notebooks/ holds {total / 1e6:.1f} MB, more than 15 MB"
+    import tempfile
+    machine = [str(NOTEBOOKS_DIR.parent), str(Path(sys.prefix)), tempfile.gettempdir() + os.sep]
+    for p in copies:
+        text = p.read_text()
+        found = [m for m in machine if m in text]
+        assert not found, f"docs/notebooks/{p.name} shows this machine's paths {found} in its outputs"
 
 
 def test_render_runs_full_mode_and_keeps_the_old_copy_on_failure(tmp_path):
