@@ -214,9 +214,9 @@ def test_training_and_pretraining_refuse_test_splits(tmp_path):
     for cond in ("SI", "UI", "UT"):
         demos = demos_from_records(make_shard(cond, 0, 0, 2, size=64))
         with pytest.raises(ValueError, match=f"train split only.*{cond}"):
-            train.run(demos, tmp_path / "m.pt", steps=1, progress=False)
+            train.run(demos, tmp_path / "m.pt", steps=1, progress=False, threads=1)
         with pytest.raises(ValueError, match=f"train split only.*{cond}"):
-            pretrain.run(demos, tmp_path / "s.pt", steps=1, progress=False)
+            pretrain.run(demos, tmp_path / "s.pt", steps=1, progress=False, threads=1)
     with pytest.raises(ValueError, match="needs the demonstrations' split"):
         check_train_split({"rgb": np.zeros((1, 8, 8, 3), np.uint8)})
     assert not (tmp_path / "m.pt").exists() and not (tmp_path / "s.pt").exists()
@@ -240,13 +240,13 @@ def test_full_and_open_splits_are_the_full_checkpoints_only(tmp_path):
     for recs in (full, opened):
         demos = demos_from_records(recs)
         with pytest.raises(ValueError, match="the train split only.*unseen-task combinations.*train --full"):
-            train.run(demos, tmp_path / "m.pt", tiny, steps=1, progress=False)
+            train.run(demos, tmp_path / "m.pt", tiny, steps=1, progress=False, threads=1)
         check_train_split(demos, "training", ("train", "full", "open"))
     model = train.run(demos_from_records(full + opened), tmp_path / "f.pt", tiny, steps=1, batch=4,
-                      progress=False, kind="full")
+                      progress=False, kind="full", threads=1)
     assert model.meta["kind"] == "full"
     with pytest.raises(ValueError, match="kind must be one of"):
-        train.run(demos_from_records(full), tmp_path / "g.pt", tiny, steps=1, progress=False, kind="product")
+        train.run(demos_from_records(full), tmp_path / "g.pt", tiny, steps=1, progress=False, kind="product", threads=1)
 
 
 def test_open_plans_fold_and_are_deterministic():
@@ -390,7 +390,8 @@ def test_load_demos_packs_folders_and_concat_joins_them_without_copying(tmp_path
     a, b = load_demos(a_dir), load_demos(b_dir)
     assert isinstance(a["rgb"], PackedRows) and isinstance(a["depth"], PackedRows)
     assert np.array_equal(np.asarray(a["rgb"]), shard["rgb"]) and np.array_equal(np.asarray(a["depth"]), shard["depth"])
-    assert np.array_equal(a["pick"], shard["pick"]) and np.array_equal(a["keypoints"], shard["keypoints"], equal_nan=True)
+    assert np.array_equal(a["pick"], shard["pick"])
+    assert np.array_equal(a["keypoints"], shard["keypoints"], equal_nan=True)
     first = load_demos(a_dir, max_n=2)
     assert len(first["rgb"]) == len(first["pick"]) == len(first["instruction"]) == 2
     assert np.array_equal(first["rgb"][:], shard["rgb"][:2]) and first["instruction"] == a["instruction"][:2]
@@ -425,7 +426,8 @@ def test_wilson_interval_known_values():
     # against the formula written out, at a fractional (effective) count
     k, n, z = 7.5, 12.5, 1.96
     p = k / n
-    centre, half = (p + z * z / (2 * n)) / (1 + z * z / n), z * np.sqrt(p * (1 - p) / n + z * z / (4 * n * n)) / (1 + z * z / n)
+    centre = (p + z * z / (2 * n)) / (1 + z * z / n)
+    half = z * np.sqrt(p * (1 - p) / n + z * z / (4 * n * n)) / (1 + z * z / n)
     assert wilson_interval(k, n) == [pytest.approx(100 * (centre - half)), pytest.approx(100 * (centre + half))]
     assert all(np.isnan(wilson_interval(0, 0)))
 
@@ -462,7 +464,8 @@ def test_evaluate_cells_carry_intervals_step_counts_and_first_steps():
             cell = table[c][r]
             lo, hi = cell["sr_ci"]
             assert 0.0 <= lo <= cell["sr"] <= hi <= 100.0, (c, r, cell)
-            assert {"sr", "sr_ci", "n_steps", "sr_first", "mpd", "miou", "episode_sr", "sr_paper", "episodes"} <= set(cell)
+            assert {"sr", "sr_ci", "n_steps", "sr_first", "mpd", "miou", "episode_sr", "sr_paper",
+                    "episodes"} <= set(cell)
         for r in rows:
             cell = table[c][r]
             assert cell["episodes"] == 2 and cell["n_steps"] >= 2

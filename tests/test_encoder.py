@@ -170,10 +170,10 @@ def test_pretraining_is_deterministic_and_resumes(tmp_path):
     from t2f_lite.training.demos import demos_from_records
 
     demos = demos_from_records(make_shard("train", 0, 0, 6, size=64))
-    a = pretrain.run(demos, tmp_path / "a.pt", steps=2, batch=4, config=TINY, progress=False)
-    b = pretrain.run(demos, tmp_path / "b.pt", steps=1, batch=4, config=TINY, progress=False)
+    a = pretrain.run(demos, tmp_path / "a.pt", steps=2, batch=4, config=TINY, progress=False, threads=1)
+    b = pretrain.run(demos, tmp_path / "b.pt", steps=1, batch=4, config=TINY, progress=False, threads=1)
     assert b["step"] == 1
-    b = pretrain.run(demos, tmp_path / "b.pt", steps=2, batch=4, config=TINY, progress=False)    # resumed
+    b = pretrain.run(demos, tmp_path / "b.pt", steps=2, batch=4, config=TINY, progress=False, threads=1)    # resumed
     assert a["step"] == b["step"] == 2 and len(a["history"]) == 2
     for k in a["state_dict"]:
         assert torch.allclose(a["state_dict"][k], b["state_dict"][k], atol=1e-6), k
@@ -183,10 +183,10 @@ def test_pretraining_is_deterministic_and_resumes(tmp_path):
     assert not {"captions", "outcomes"} & set(saved)
     with pytest.raises(ValueError, match="pretrained with loss=sigmoid seed=0; resuming with loss=softmax "
                                          "seed=0 would mix runs"):
-        pretrain.run(demos, tmp_path / "b.pt", steps=3, batch=4, config=TINY, progress=False, loss="softmax")
+        pretrain.run(demos, tmp_path / "b.pt", steps=3, batch=4, config=TINY, progress=False, loss="softmax", threads=1)
     with pytest.raises(ValueError, match="resuming with loss=sigmoid seed=1"):
-        pretrain.run(demos, tmp_path / "b.pt", steps=3, batch=4, config=TINY, progress=False, seed=1)
-    c = pretrain.run(demos, tmp_path / "c.pt", steps=2, batch=4, config=TINY, progress=False, seed=1)
+        pretrain.run(demos, tmp_path / "b.pt", steps=3, batch=4, config=TINY, progress=False, seed=1, threads=1)
+    c = pretrain.run(demos, tmp_path / "c.pt", steps=2, batch=4, config=TINY, progress=False, seed=1, threads=1)
     assert any(not torch.equal(a["state_dict"][k], c["state_dict"][k]) for k in a["state_dict"])
     enc_cfg, sd = pretrain.load_backbone(tmp_path / "a.pt")       # what `train --init` reads
     assert enc_cfg == TINY.to_dict() and all(torch.equal(sd[k], a["state_dict"][k]) for k in sd)

@@ -178,9 +178,12 @@ def test_part_grounding_loss_scores_other_keypoints(tmp_path):
         losses.grounding_map = orig
     assert right < wrong
     with pytest.raises(ValueError, match="'grounding_parts' must be between 0 and"):
-        train.run(demos, tmp_path / "m.pt", {**tiny, "grounding_parts": 99}, steps=1, batch=2, progress=False)
+        train.run(demos, tmp_path / "m.pt", {**tiny, "grounding_parts": 99}, steps=1, batch=2, progress=False,
+                  threads=1)
     with pytest.raises(ValueError, match="'grounding_parts' must be between 0 and"):
-        train.run(demos, tmp_path / "m.pt", {**tiny, "grounding_parts": -1}, steps=1, batch=2, progress=False)
+        train.run(demos, tmp_path / "m.pt", {**tiny, "grounding_parts": -1}, steps=1, batch=2, progress=False,
+                  threads=1)
     assert not (tmp_path / "m.pt").exists()
-    model = train.run(demos, tmp_path / "k.pt", {**tiny, "grounding_parts": 3}, steps=1, batch=2, progress=False)
+    model = train.run(demos, tmp_path / "k.pt", {**tiny, "grounding_parts": 3}, steps=1, batch=2, progress=False,
+                      threads=1)
     assert model.config["grounding_parts"] == 3 and model.meta["steps"] == 1

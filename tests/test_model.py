@@ -120,11 +120,11 @@ def test_tiny_training_is_deterministic_and_resumes(tmp_path, demos, monkeypatch
         return written
 
     monkeypatch.setattr(train, "save_model", keep_step_2)
-    a = train.run(demos, tmp_path / "a.pt", TINY, steps=4, batch=4, progress=False, save_every=2)
+    a = train.run(demos, tmp_path / "a.pt", TINY, steps=4, batch=4, progress=False, save_every=2, threads=1)
     monkeypatch.setattr(train, "save_model", save)
-    b = train.run(demos, tmp_path / "b.pt", TINY, steps=4, batch=4, progress=False, save_every=2)
+    b = train.run(demos, tmp_path / "b.pt", TINY, steps=4, batch=4, progress=False, save_every=2, threads=1)
     assert torch.load(tmp_path / "c.pt", weights_only=True)["train_state"]["step"] == 2
-    c = train.run(demos, tmp_path / "c.pt", TINY, steps=4, batch=4, progress=False, save_every=2)  # resumed
+    c = train.run(demos, tmp_path / "c.pt", TINY, steps=4, batch=4, progress=False, save_every=2, threads=1)  # resumed
     sa, sb, sc = a.state_dict(), b.state_dict(), c.state_dict()
     for k in sa:
         assert torch.equal(sa[k], sb[k]), k
@@ -202,7 +202,7 @@ def test_ablation_pixel_table_and_markdown():
 
 
 def test_fine_tuning_starts_from_the_init_checkpoint(tmp_path, demos):
-    base = train.run(demos, tmp_path / "base.pt", TINY, steps=2, batch=4, progress=False)
+    base = train.run(demos, tmp_path / "base.pt", TINY, steps=2, batch=4, progress=False, threads=1)
     ck = torch.load(tmp_path / "base.pt", weights_only=True)
     # the init checkpoint's architecture, this run's loss options
     cfg = train.init_config(ck, {"prior": 2.0, "grounding_parts": 1, "peft": "dora"})
@@ -214,16 +214,16 @@ def test_fine_tuning_starts_from_the_init_checkpoint(tmp_path, demos):
         train.init_config({"format": "other"}, {})
     # zero learning rate: the fine-tuned weights are the init weights, not a fresh build
     same = train.run(demos, tmp_path / "ft0.pt", cfg, steps=1, batch=4, lr=0.0, progress=False,
-                     init=ck["state_dict"])
+                     init=ck["state_dict"], threads=1)
     fresh = M.build_model(cfg).state_dict()
     sd = same.state_dict()
     assert all(torch.equal(sd[k], ck["state_dict"][k]) for k in sd)
     assert any(not torch.equal(sd[k], fresh[k]) for k in sd)
-    ft = train.run(demos, tmp_path / "ft.pt", cfg, steps=2, batch=4, progress=False, init=ck["state_dict"])
+    ft = train.run(demos, tmp_path / "ft.pt", cfg, steps=2, batch=4, progress=False, init=ck["state_dict"], threads=1)
     assert M.load_model(tmp_path / "ft.pt").prior == 2.0 and ft.meta["steps"] == 2
     bad = {k: v for k, v in ck["state_dict"].items() if "decoder" not in k}
     with pytest.raises(ValueError, match="init weights do not match"):
-        train.run(demos, tmp_path / "bad.pt", cfg, steps=1, batch=4, progress=False, init=bad)
+        train.run(demos, tmp_path / "bad.pt", cfg, steps=1, batch=4, progress=False, init=bad, threads=1)
 
 
 def test_train_cli_init_errors_are_clear(tmp_path, capsys):
@@ -248,7 +248,7 @@ def test_fine_tuning_takes_the_command_lines_options_and_prints_the_changes(tmp_
     a = train_command.parser().parse_args([])
     assert (a.steps, a.init, a.device, a.lr, a.seed) == (train.QUICK_STEPS, None, "cpu", 1e-3, 0)
     cfg = {**TINY, "prior": 0.0, "grounding_parts": 0, "mirror_detail": False}
-    train.run(demos, tmp_path / "base.pt", cfg, steps=1, batch=4, progress=False)
+    train.run(demos, tmp_path / "base.pt", cfg, steps=1, batch=4, progress=False, threads=1)
     ck = torch.load(tmp_path / "base.pt", weights_only=True)
     run_cfg = {k: v for k, v in M.DEFAULT_CONFIG.items() if k != "encoder"}
     meta = {}
@@ -320,7 +320,7 @@ def test_training_options_are_checked_before_any_work(tmp_path, demos, capsys):
         with pytest.raises(ValueError, match=match):
             pretrain.run(demos, tmp_path / "s.pt", progress=False, **kwargs)
     with pytest.raises(ValueError, match="steps must be an integer >= 1"):
-        train.run(demos, tmp_path / "m.pt", TINY, steps=None, progress=False)      # a step budget only
+        train.run(demos, tmp_path / "m.pt", TINY, steps=None, progress=False, threads=1)      # a step budget only
     assert not (tmp_path / "m.pt").exists() and not (tmp_path / "s.pt").exists()
     assert main(["train", "--out", str(tmp_path), "--steps", "1"]) == 2
     assert "is a folder" in capsys.readouterr().out
