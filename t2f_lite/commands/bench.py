@@ -1,7 +1,7 @@
 """`python -m t2f_lite bench NAME [options]`: run a benchmark of t2f_lite/bench/ and print its
 measured figures as one JSON line.
 
-    bench sim | dataset | robot  [--fast]
+    bench sim | dataset | robot | train  [--fast]
     bench model   [--fast] [--device cpu|cuda|auto]
     bench demo    [--fast] [--seeds A-B | S,S,...] [--checkpoint full|benchmark|PATH]
     bench pixels  [--fast] [--checkpoint benchmark|full|PATH] [--n N] [--seed S] [--split test|open]
@@ -19,7 +19,7 @@ import sys
 
 from t2f_lite.commands.common import first_paragraph
 
-BENCHES = ("sim", "dataset", "model", "robot", "demo", "pixels", "asr")
+BENCHES = ("sim", "dataset", "model", "robot", "demo", "pixels", "asr", "train")
 MAX_SEEDS = 1000    # 5 commands x 1000 seeds is about three hours on this machine
 
 

@@ -9,11 +9,14 @@ quick recipe's data and budget (`python -m t2f_lite recipe quick` is the whole r
   or one generated into runs/demos_train_<n>_0 when none is given.
 - Start: --init takes a SigLIP-lite backbone (`pretrain`'s output: fresh adapters, fusion and
   decoders on it) or a perception checkpoint (benchmark, full or a path: its architecture and all
-  its weights are fine-tuned, with a fresh optimizer); without it, the shipped frozen encoder
-  (model.frozen_backbone) with fresh adapters, fusion and decoders. The options --prior,
-  --grounding-parts and --mirror-detail change no parameter's shape: a fine-tuning run takes them
-  from its command line like any run (the changes from the init checkpoint are printed), and the
-  checkpoint written records the init file's path, md5 and meta ("init").
+    its weights are fine-tuned, with a fresh optimizer); without it, the shipped frozen encoder
+  (model.frozen_backbone) with fresh adapters, fusion and decoders. The checkpoint written records
+  the init file's path, md5 and meta ("init").
+- Configuration: model.DEFAULT_CONFIG, changed by --set KEY=VALUE (e.g. `--set prior=0
+  mirror_detail=false`, `--set peft=lora`). A fine-tuning run keeps the init checkpoint's
+  architecture; the keys that change no parameter's shape (train.TUNE_KEYS: the losses, the prior,
+  the mirror-blind stem, relabelled queries) take their defaults unless set, as in any run, and
+  the changes from the init checkpoint are printed.
 - Kind: the benchmark kind by default (only demonstrations of the train split: no unseen-task
   combination, no unseen wording); --full trains the full kind, which may read the full and open
   splits too. The kind is in the checkpoint's meta.
@@ -51,13 +54,10 @@ def parser() -> argparse.ArgumentParser:
     ap.add_argument("--steps", type=int, default=QUICK_STEPS, help="training steps of batch 16 (default %(default)s)")
     ap.add_argument("--lr", type=float, default=1e-3, help="Adam's peak learning rate (default %(default)s)")
     ap.add_argument("--seed", type=int, default=0, help="seed of the initialisation and the batches")
-    ap.add_argument("--prior", type=float, default=DEFAULT_CONFIG["prior"],
-                    help="weight of log G added to the heatmap logits, 0 = off (default %(default)s)")
-    ap.add_argument("--grounding-parts", type=int, default=DEFAULT_CONFIG["grounding_parts"],
-                    help="other keypoints per image whose part captions the grounding loss scores (default "
-                         "%(default)s)")
-    ap.add_argument("--mirror-detail", action=argparse.BooleanOptionalAction, default=DEFAULT_CONFIG["mirror_detail"],
-                    help="left-right symmetric kernels in the decoders' detail stem (default on)")
+    ap.add_argument("--set", nargs="+", default=[], metavar="KEY=VALUE",
+                    help="change the model's configuration (model.DEFAULT_CONFIG), e.g. prior=0 grounding_parts=0 "
+                         "mirror_detail=false relabel=0.5 (with --init only keys that change no parameter's shape: "
+                         + ", ".join(TUNE_KEYS) + ")")
     ap.add_argument("--full", action="store_true",
                     help="train the full kind: the full and open splits are allowed (default: the benchmark "
                          "kind, train split only)")
@@ -67,9 +67,36 @@ def parser() -> argparse.ArgumentParser:
     return ap
 
 
-def start_from(init: str | None, config: dict, meta: dict) -> tuple[dict, dict | None, dict | None]:
+def parse_settings(items: list[str]) -> dict:
+    """`--set KEY=VALUE ...` -> {key: value}: keys of model.DEFAULT_CONFIG but "encoder", each value
+    parsed as the default's type (true / false for flags). A ValueError names what was wrong and
+    what is allowed."""
+    keys = [k for k in DEFAULT_CONFIG if k != "encoder"]
+    out: dict = {}
+    for item in items:
+        key, sep, text = item.partition("=")
+        if not sep or key not in keys:
+            raise ValueError(f"--set {item!r}: give KEY=VALUE with KEY one of {', '.join(keys)}")
+        default = DEFAULT_CONFIG[key]
+        try:
+            if isinstance(default, bool):
+                if text.lower() not in ("true", "false", "1", "0", "on", "off"):
+                    raise ValueError
+                value = text.lower() in ("true", "1", "on")
+            else:
+                value = type(default)(text)
+        except ValueError:
+            raise ValueError(f"--set {item!r}: {key} takes a {type(default).__name__} "
+                             f"(default {default!r})") from None
+        out[key] = value
+    return out
+
+
+def start_from(init: str | None, config: dict, meta: dict, given: tuple = ()) -> tuple[dict, dict | None, dict | None]:
     """(config, backbone, init weights) of a run's --init (the module docstring); records the
-    start in meta. A missing or unreadable file raises FileNotFoundError / ValueError."""
+    start in meta. `given`: the keys set on the command line (an architecture key among them must
+    match a fine-tuned checkpoint's). A missing or unreadable file raises FileNotFoundError /
+    ValueError."""
     if init is None:
         meta["backbone"] = "shipped frozen SigLIP-lite (model.frozen_backbone)"
         enc_cfg, backbone = frozen_backbone()
@@ -86,7 +113,7 @@ def start_from(init: str | None, config: dict, meta: dict) -> tuple[dict, dict |
     if not isinstance(ck, dict) or ck.get("format") != FORMAT:
         raise ValueError(f"--init {init} is neither a SigLIP-lite backbone ({pretrain.FORMAT}) nor a perception "
                          f"checkpoint ({FORMAT})")
-    new = init_config(ck, {k: config[k] for k in TUNE_KEYS}, str(init))
+    new = init_config(ck, {k: v for k, v in config.items() if k in TUNE_KEYS or k in given}, str(init))
     changed = [f"{k} {ck['config'].get(k)!r} -> {new[k]!r}" for k in TUNE_KEYS if ck["config"].get(k) != new[k]]
     print(f"fine-tuning {init}" + (f"; changed options: {', '.join(changed)}" if changed else ""))
     meta["init"] = {"path": str(init), "md5": hashlib.md5(path.read_bytes()).hexdigest(), "meta": ck.get("meta", {})}
@@ -102,11 +129,10 @@ def main(argv: list[str]) -> int:
         return 2
     check_run_options(steps=a.steps, lr=a.lr, threads=default_threads(), seed=a.seed)
     resolve_device(a.device)                                   # a clear error before any work
-    config = {**DEFAULT_CONFIG, "prior": a.prior, "grounding_parts": a.grounding_parts,
-              "mirror_detail": a.mirror_detail}
-    config.pop("encoder")
+    settings = parse_settings(a.set)
+    config = {**{k: v for k, v in DEFAULT_CONFIG.items() if k != "encoder"}, **settings}
     meta = {"command": "python -m t2f_lite train " + " ".join(argv)}
-    config, backbone, init = start_from(a.init, config, meta)   # before the demonstrations load
+    config, backbone, init = start_from(a.init, config, meta, tuple(settings))   # before the data load
     t_start = time.perf_counter()
     demos, roots = load_folders(a.data, QUICK_DEMOS, 0)
     print(f"loaded {len(demos['rgb'])} demonstrations from {', '.join(map(str, roots))} in "

@@ -23,7 +23,9 @@ On disk (a folder):
 - shard_00000.npz ...: arrays rgb (K, H, W, 3) uint8, depth (K, H, W) float32, pick (K, 2) and
   place (K, 2) float32 pixels (u, v), keypoints (K, N_KEYPOINTS, 2) float32: the pixel of every
   named keypoint of the garment in garments.keypoint_names order (the pretraining captions of
-  pretrain.py name them); written compressed, to a temp name, then renamed;
+  pretrain.py name them), targets (K, N_KEYPOINTS, 2) float32 and covered (K, N_KEYPOINTS) bool:
+  every keypoint's place pixel and whether a fold covers it (keypoint_targets; the relabelled
+  queries of train.py); written compressed, to a temp name, then renamed;
 - index.json: {"format": "t2f_lite-demos-1", "image_size", "n", "shards": [{"file", "n"}],
   "demos": [{"shard", "row", "task", "garment", "step", "condition", "instruction", "pick_part",
   "place_part", "seed"}]}, written last (atomically), so a folder with an index is complete.
@@ -41,7 +43,7 @@ from t2f_lite.data import language as L
 from t2f_lite.data.tasks import TASK_NAMES, TASKS, open_plan, oracle_action, training_plans
 from t2f_lite.io import atomic_path, write_json
 from t2f_lite.sim.camera import CAMERA_HEIGHT_M, IMAGE_SIZE, project
-from t2f_lite.sim.cloth import make_garment, pick_place
+from t2f_lite.sim.cloth import is_covered, keypoint_xy, make_garment, pick_place
 from t2f_lite.sim.garments import GARMENT_KINDS, keypoint_names
 from t2f_lite.sim.rendering import check_image_size, render
 
@@ -155,8 +157,9 @@ def episode(garment: str, steps: tuple, seed: int, size: int = IMAGE_SIZE, noise
     for i, sub in enumerate(steps):
         pick, place = oracle_action(cloth, sub)
         pick_px, place_px = expert_pixels(cloth, sub, depth, (pick, place))
+        targets, covered = keypoint_targets(cloth, depth)
         rec = {"rgb": rgb, "depth": depth, "pick": pick_px, "place": place_px, "keypoints": keypoints,
-               "sub": sub, "step": i}
+               "targets": targets, "covered": covered, "sub": sub, "step": i}
         if noise is not None:
             pick, place = pick + noise.normal(0.0, noise_m, 2), place + noise.normal(0.0, noise_m, 2)
         pick_place(cloth, pick, place)
@@ -176,6 +179,22 @@ def keypoint_pixels(cloth, size: int = IMAGE_SIZE) -> np.ndarray:
     out = np.full((N_KEYPOINTS, 2), np.nan, np.float32)
     out[:len(names)] = project(pts, size)[0]
     return out
+
+
+def keypoint_targets(cloth, depth: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Per named keypoint (garments.keypoint_names order, N_KEYPOINTS rows, NaN / False past the
+    garment's own): the place pixel of "place it to the <part>" (N_KEYPOINTS, 2) float32, the
+    surface the camera sees above the part's table point (surface_pixel), and whether the part is
+    covered by a fold (N_KEYPOINTS,) bool (cloth.is_covered: it cannot be grasped). With the
+    keypoints array they give any pair of named parts its expert pixels on this state: the
+    relabelled queries of train.py."""
+    names = keypoint_names(cloth.kind)
+    targets = np.full((N_KEYPOINTS, 2), np.nan, np.float32)
+    covered = np.zeros(N_KEYPOINTS, bool)
+    for j, name in enumerate(names):
+        targets[j] = surface_pixel(keypoint_xy(cloth, name), depth)
+        covered[j] = is_covered(cloth, cloth.keypoints[name])
+    return targets, covered
 
 
 def _episode_plan(condition: str, k: int, rng: np.random.Generator) -> tuple[str, str, tuple, int]:
@@ -239,7 +258,9 @@ def _write_shard(args: tuple) -> list[dict]:
                             depth=np.stack([d["depth"] for d in demos]),
                             pick=np.stack([d["pick"] for d in demos]),
                             place=np.stack([d["place"] for d in demos]),
-                            keypoints=np.stack([d["keypoints"] for d in demos]))
+                            keypoints=np.stack([d["keypoints"] for d in demos]),
+                            targets=np.stack([d["targets"] for d in demos]),
+                            covered=np.stack([d["covered"] for d in demos]))
     return [{"shard": shard, "row": r, "task": d["task"], "garment": d["garment"],
              "step": d["step"], "condition": d["condition"], "instruction": d["instruction"],
              "pick_part": d["sub"].pick, "place_part": d["sub"].place, "seed": d["seed"]}
@@ -322,7 +343,8 @@ def load_shard(root: str | os.PathLike, name: str) -> dict:
     path = Path(root) / name
     try:
         with np.load(path) as z:
-            keys = ("rgb", "depth", "pick", "place") + (("keypoints",) if "keypoints" in z.files else ())
+            keys = ("rgb", "depth", "pick", "place") + tuple(k for k in ("keypoints", "targets", "covered")
+                                                               if k in z.files)
             return {k: z[k] for k in keys}
     except FileNotFoundError:
         raise FileNotFoundError(f"shard {path} is missing") from None

@@ -39,7 +39,8 @@ DEFAULT_CHECKPOINT = "full"        # what run, demo and predict use; evaluate us
 # DEFAULT_CONFIG is the benchmark checkpoint's config): `train` with no option trains this model
 DEFAULT_CONFIG = {"encoder": EncoderConfig().to_dict(), "peft": "dora", "r": 4, "alpha": 8.0,
                   "fusion": "cross", "d_h": 16, "channels": 16, "context": 5, "grounding": True,
-                  "grounding_loss": 1.0, "grounding_parts": 3, "prior": 4.0, "mirror_detail": True}
+                  "grounding_loss": 1.0, "grounding_parts": 3, "prior": 4.0, "mirror_detail": True,
+                  "relabel": 0.0}
 DEFAULT_BACKBONE = "benchmark"     # train's encoder: the frozen SigLIP-lite inside this checkpoint
 PRIOR_FLOOR = 1e-4          # log G is clamped at log(1e-4): the prior can lower a logit by <= 9.2 * prior
 

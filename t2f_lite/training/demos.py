@@ -3,7 +3,8 @@ without holding their images in memory, or records made on the fly (notebooks, t
 
 A demonstrations dictionary ("demos") holds "rgb" (N, H, W, 3) uint8 and "depth" (N, H, W) float32
 image rows, numpy arrays "pick", "place" (N, 2) float32 pixels and "keypoints" (N, N_KEYPOINTS, 2)
-float32, and lists "garment", "pick_part", "place_part", "instruction", "task", "condition" (one per
+float32 (with "targets" (N, N_KEYPOINTS, 2) float32 and "covered" (N, N_KEYPOINTS) bool where stored:
+dataset.keypoint_targets), and lists "garment", "pick_part", "place_part", "instruction", "task", "condition" (one per
 demonstration).
 
 Memory: a folder's images are held row by row compressed (PackedRows: zlib, unpacked when a batch
@@ -24,6 +25,7 @@ from t2f_lite.data.dataset import generate, load_index, load_shard
 
 IMAGE_KEYS = ("rgb", "depth")                    # read from disk row by row
 ARRAY_KEYS = ("pick", "place", "keypoints")      # small: held in memory
+OPTIONAL_KEYS = ("targets", "covered")           # every keypoint's place pixel and cover flag (when stored)
 LIST_KEYS = ("garment", "pick_part", "place_part", "instruction", "task", "condition")
 
 
@@ -98,7 +100,7 @@ def load_demos(root: str | os.PathLike, max_n: int | None = None) -> dict:
         raise ValueError(f"max-demos must be an integer >= 1, got {max_n!r}")
     index = load_index(root)
     k = int(index["n"]) if max_n is None else min(int(max_n), int(index["n"]))
-    parts: dict = {key: [] for key in IMAGE_KEYS + ARRAY_KEYS}
+    parts: dict = {key: [] for key in IMAGE_KEYS + ARRAY_KEYS + OPTIONAL_KEYS}
     count = 0
     for s in index["shards"]:
         if count >= k:
@@ -112,11 +114,15 @@ def load_demos(root: str | os.PathLike, max_n: int | None = None) -> dict:
             parts[key].append(PackedRows.pack(arr[key][:m]))
         for key in ARRAY_KEYS:
             parts[key].append(arr[key][:m].astype(np.float32))
+        for key in OPTIONAL_KEYS:
+            parts[key].append(arr[key][:m] if key in arr else None)
         count += m
     if count != k:
         raise ValueError(f"{root}: the shards hold {count} demonstrations, the index promises {k}")
     out = {key: join_rows(parts[key]) for key in IMAGE_KEYS}
     out.update({key: np.concatenate(parts[key]) for key in ARRAY_KEYS})
+    out.update({key: np.concatenate(parts[key]) for key in OPTIONAL_KEYS
+                if parts[key] and all(v is not None for v in parts[key])})
     demos = index["demos"][:k]
     for key in LIST_KEYS:
         out[key] = [d[key] for d in demos]
@@ -147,7 +153,7 @@ def concat_demos(parts: list[dict]) -> dict:
     if len(parts) == 1:
         return parts[0]
     out = {}
-    for k in parts[0]:
+    for k in [k for k in parts[0] if all(k in p for p in parts)]:      # a key not every part has is dropped
         vals = [p[k] for p in parts]
         if all(isinstance(v, PackedRows) for v in vals):
             out[k] = join_rows(vals)
@@ -165,6 +171,9 @@ def demos_from_records(records: list[dict]) -> dict:
     out = {"rgb": np.stack([r["rgb"] for r in records]), "depth": np.stack([r["depth"] for r in records])}
     for key in ARRAY_KEYS:
         out[key] = np.stack([r[key] for r in records]).astype(np.float32)
+    for key in OPTIONAL_KEYS:
+        if all(key in r for r in records):
+            out[key] = np.stack([r[key] for r in records])
     out["pick_part"] = [r["sub"].pick for r in records]
     out["place_part"] = [r["sub"].place for r in records]
     for key in ("garment", "instruction", "task", "condition"):

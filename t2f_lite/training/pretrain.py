@@ -102,6 +102,9 @@ def run(demos: dict, out: str | os.PathLike, steps: int = 600, seed: int = 0, lo
     pick part, its place part and N_EXTRA_PARTS other named keypoints (the module docstring)."""
     check_run_options(steps=steps, batch=batch, lr=lr, save_every=save_every, threads=threads, seed=seed)
     check_train_split(demos, "pretraining")
+    if "keypoints" not in demos:
+        raise ValueError("pretraining's part captions need the demonstrations' keypoint pixels ('keypoints'); make "
+                         "them with dataset.make_shard / `python -m t2f_lite dataset`")
     torch.set_num_threads(threads)
     out = Path(out)
     torch.manual_seed(seed)

@@ -35,8 +35,8 @@ from t2f_lite.io import write_json
 BENCHMARK_STAGES = [
     "python -m t2f_lite dataset --out {out}/train16k --n 16000 --seed 0",
     "python -m t2f_lite pretrain --data {out}/train16k --out {out}/siglip_lite.pt --steps 595 --seed 0",
-    "python -m t2f_lite --threads 1 train --data {out}/train16k --init {out}/siglip_lite.pt --prior 0 "
-    "--grounding-parts 0 --no-mirror-detail --steps 8498 --seed 0 --out {out}/stage1.pt",
+    "python -m t2f_lite --threads 1 train --data {out}/train16k --init {out}/siglip_lite.pt "
+    "--set prior=0 grounding_parts=0 mirror_detail=false --steps 8498 --seed 0 --out {out}/stage1.pt",
     "python -m t2f_lite --threads 1 train --data {out}/train16k --init {out}/stage1.pt --lr 3e-4 --steps 3722 "
     "--seed 0 --out {out}/stage2.pt",
     "python -m t2f_lite train --data {out}/train16k --init {out}/stage2.pt --lr 3e-4 --steps 4511 --seed 1 "

@@ -15,6 +15,9 @@ is `python -m t2f_lite train` (commands/train.py); measured runs: docs/experimen
   keypoints of each image in seen part captions (losses.part_grounding_loss). With the config's
   "prior" w (default 4) the heatmap logits include w log G (model.grounding_prior; grounding.py).
   The defaults (model.DEFAULT_CONFIG) are the shipped checkpoints' configuration.
+- Relabelled queries (config "relabel" p, the full kind only): a row of the batch is, with
+  probability p, asked about a random pair of its garment's named parts on the same image
+  (relabel_queries), so one image supervises every part, not only its demonstration's step.
 - Optimiser: Adam, lr 1e-3 (the paper: 1e-4 for 100 epochs on a GPU; a CPU budget of minutes needs
   a larger step), batch 16 as in the paper, a 50-step warm-up, cosine decay over the step budget.
 - Checkpoint: `out` is a model checkpoint (model.save_model) plus a "train_state" entry (optimizer,
@@ -53,13 +56,40 @@ QUICK_DEMOS, QUICK_STEPS = 3000, 1500     # the quick recipe's data and budget: 
 KINDS = {"benchmark": BENCHMARK_SPLITS, "full": TRAIN_SPLITS}      # a checkpoint kind -> the splits it reads
 
 
-def batch_instructions(demos: dict, idx: np.ndarray, rng: np.random.Generator,
-                       resample: bool = True) -> list[str]:
-    """Seen-wording instructions for the demonstrations idx (re-drawn from their parts)."""
+def batch_instructions(demos: dict, idx: np.ndarray, rng: np.random.Generator, resample: bool = True,
+                       parts: list[tuple[str, str]] | None = None) -> list[str]:
+    """Seen-wording instructions for the demonstrations idx, re-drawn from their (pick, place)
+    parts (or from `parts`, one pair per row); resample=False: the stored instructions."""
     if not resample:
         return [demos["instruction"][i] for i in idx]
-    return [L.instruction(demos["pick_part"][i], demos["place_part"][i], demos["garment"][i], "seen", rng)
-            for i in idx]
+    parts = [(demos["pick_part"][i], demos["place_part"][i]) for i in idx] if parts is None else parts
+    return [L.instruction(p, q, demos["garment"][i], "seen", rng) for (p, q), i in zip(parts, idx)]
+
+
+def relabel_queries(demos: dict, idx: np.ndarray, p: float, rng: np.random.Generator
+                    ) -> tuple[list[tuple[str, str]], np.ndarray, np.ndarray]:
+    """Relabelled queries (config "relabel" p): each row of the batch is, with probability p, asked
+    about a random pair of its garment's named parts instead of its demonstration's own step:
+    "Grasp the A and place it to the B" with A in sight (no fold covers it) and B != A, labelled
+    with A's pixel and B's place pixel on the same image (dataset.keypoint_targets). One image then
+    supervises every part the planner can name, on the states the plans reach. Returns the rows'
+    (pick part, place part) pairs and pick / place pixels (B, 2)."""
+    if "targets" not in demos or "covered" not in demos:
+        raise ValueError("relabelled queries need every keypoint's place pixel and cover flag ('targets', "
+                         "'covered'): regenerate the folder with `python -m t2f_lite dataset`")
+    parts = [(demos["pick_part"][i], demos["place_part"][i]) for i in idx]
+    pick, place = demos["pick"][idx].copy(), demos["place"][idx].copy()
+    for j in np.flatnonzero(rng.random(len(idx)) < p):
+        i = idx[j]
+        names = keypoint_names(demos["garment"][i])
+        free = [a for a in range(len(names)) if not demos["covered"][i, a]]
+        if not free:
+            continue
+        a = int(rng.choice(free))
+        b = int(rng.choice([k for k in range(len(names)) if k != a]))
+        parts[j] = (names[a], names[b])
+        pick[j], place[j] = demos["keypoints"][i, a], demos["targets"][i, b]
+    return parts, pick, place
 
 
 def word_dropout(ids: torch.Tensor, and_id: int, p: float, rng: np.random.Generator) -> torch.Tensor:
@@ -72,15 +102,19 @@ def word_dropout(ids: torch.Tensor, and_id: int, p: float, rng: np.random.Genera
 
 def make_batch(model, demos: dict, idx: np.ndarray, rng: np.random.Generator, unk_prob: float = UNK_PROB,
                resample: bool = True):
-    """(x (B, 4, H, W), ids (B, T), gt_pick (B, H, W), gt_place (B, H, W)) of demonstrations idx
-    (CPU tensors; the Gaussian targets of eq. 14 at the pick and place pixels)."""
+    """(x (B, 4, H, W), ids (B, T), gt_pick (B, H, W), gt_place (B, H, W), pick (B, 2), place (B, 2))
+    of demonstrations idx: CPU tensors, the Gaussian targets of eq. 14 at the pick and place pixels
+    (numpy), the queries relabelled with the config's "relabel" probability (relabel_queries)."""
     x = batch_rgbd(demos["rgb"][idx], demos["depth"][idx])
-    texts = batch_instructions(demos, idx, rng, resample)
+    p = float(model.config["relabel"])
+    parts, pick, place = relabel_queries(demos, idx, p, rng) if p > 0 else (None, demos["pick"][idx],
+                                                                              demos["place"][idx])
+    texts = batch_instructions(demos, idx, rng, resample, parts)
     ids = word_dropout(tokenize_batch(texts, model.vocab, model.encoder.cfg.max_len), model.and_id,
                        unk_prob, rng)
     size = x.shape[-1]
-    return (x, ids, gaussian_batch(torch.from_numpy(demos["pick"][idx]), size),
-            gaussian_batch(torch.from_numpy(demos["place"][idx]), size))
+    return (x, ids, gaussian_batch(torch.from_numpy(pick), size), gaussian_batch(torch.from_numpy(place), size),
+            pick, place)
 
 
 @flushed_denormals()
@@ -136,8 +170,16 @@ def run(demos: dict, out: str | os.PathLike, config: dict | None = None, backbon
         save_model(model, out, m, {"train_state": {"optimizer": opt.state_dict(), "step": step, "seed": seed,
                                                    "elapsed_s": time.perf_counter() - t0, "history": history}})
 
+    if float(model.config["relabel"]) > 0 and kind != "full":
+        raise ValueError("config 'relabel' > 0 pairs any two named parts, the unseen-task combinations included: "
+                         "only the full kind (train --full) may use relabelled queries")
+    if not 0 <= float(model.config["relabel"]) <= 1:
+        raise ValueError(f"config 'relabel' is a probability in [0, 1], got {model.config['relabel']!r}")
     g_weight = float(model.config["grounding_loss"])
     n_parts = int(model.config["grounding_parts"])
+    if n_parts > 0 and "keypoints" not in demos:
+        raise ValueError("config 'grounding_parts' > 0 needs the demonstrations' keypoint pixels ('keypoints'); "
+                         "make them with dataset.make_shard / `python -m t2f_lite dataset`, or set grounding_parts=0")
     most = min(len(keypoint_names(k)) for k in GARMENT_KINDS) - 2      # keypoints besides pick and place
     if not 0 <= n_parts <= most:
         raise ValueError(f"config 'grounding_parts' must be between 0 and {most} (the named keypoints of the "
@@ -148,11 +190,12 @@ def run(demos: dict, out: str | os.PathLike, config: dict | None = None, backbon
             g["lr"] = lr * min(1.0, (step + 1) / 50) * 0.5 * (1 + math.cos(math.pi * step / steps))
         rng = np.random.default_rng([seed, step, 2])
         idx = np.sort(rng.choice(n, size=min(batch, n), replace=False))
-        x, ids, gp, gq = (t.to(dev) for t in make_batch(model, demos, idx, rng))
+        *tensors, pick, place = make_batch(model, demos, idx, rng)
+        x, ids, gp, gq = (t.to(dev) for t in tensors)
         lp, lq, ground = model(x, ids, return_grounding=True)
         loss = heatmap_loss(lp, lq, gp, gq)
         if ground is not None and g_weight > 0:
-            loss = loss + g_weight * grounding_loss(model, ground, demos["pick"][idx], demos["place"][idx])
+            loss = loss + g_weight * grounding_loss(model, ground, pick, place)
             if n_parts > 0:
                 loss = loss + g_weight * part_grounding_loss(model, ground["patches"], demos, idx, n_parts, rng)
         opt.zero_grad(set_to_none=True)
@@ -172,7 +215,7 @@ def run(demos: dict, out: str | os.PathLike, config: dict | None = None, backbon
 
 ARCH_KEYS = ("peft", "fusion", "grounding")     # what --init takes from its checkpoint
 # what a fine-tuning run sets (none of them changes a parameter's shape)
-TUNE_KEYS = ("grounding_loss", "grounding_parts", "prior", "mirror_detail")
+TUNE_KEYS = ("grounding_loss", "grounding_parts", "prior", "mirror_detail", "relabel")
 
 
 def init_config(ckpt: dict, config: dict, path: str = "the init checkpoint") -> dict:
