@@ -237,15 +237,16 @@ def _plans(text: str) -> tuple[list[str] | None, str]:
 
 def reading_cost(text: str) -> int:
     """How badly the planner's grammar reads a transcript: the words its vocabulary does not hold
-    plus the verbs inside a clause after a part ("bring the bottom lift corner": "lift" breaks the
-    part) plus the prepositions whose object is the garment ("the left sleeve on the T-shirt": the
-    grammar says "of the T-shirt") plus the parts right after an adverb ("the left in sleeve"). 0: every word has its place."""
+    plus the verbs right after a part or a verb ("bring the bottom lift corner", "fold the lift
+    sleeve": "lift" breaks the part) plus a preposition between a part and the garment ("the left
+    sleeve on the T-shirt": the grammar says "of the T-shirt") plus the parts right after an
+    adverb ("the left in sleeve"). 0: every word has its place."""
     vocab = spoken.vocabulary()
     cost = sum(w not in vocab for w in spoken.heard_words(text) if w.isalpha())
     for clause in G.clauses(text):
         kinds = [c.kind for c in G.chunks(clause)]
-        cost += sum(k == "verb" and "part" in kinds[:i] for i, k in enumerate(kinds))
-        cost += sum(a == "prep" and b == "garment" for a, b in zip(kinds, kinds[1:]))
+        cost += sum(a in ("part", "verb") and b == "verb" for a, b in zip(kinds, kinds[1:]))
+        cost += sum(kinds[i - 1:i + 2] == ["part", "prep", "garment"] for i in range(1, len(kinds)))
         cost += sum(a == "adverb" and b in ("part", "vague") for a, b in zip(kinds, kinds[1:]))
     return cost
 
@@ -260,21 +261,22 @@ def choose(heard: list[tuple[str, float]], encoded=None, threads: int = THREADS)
     """The command the planner can plan nearest to what was heard (the module docstring's steps 2
     to 4). heard: the decoder's alternatives, best first.
 
-    A reading of the audio is an alternative or a mended one that the planner plans,
-    or refuses for what it names (an action that is no fold, a garment there is none of; a mend
-    reads as a refusal only when the words it replaced are not the planner's; a mend counts only
-    when every word has its place: reading_cost 0). The first
-    alternative read at reading_cost 0 is taken as it is; else the readings of the lowest cost
-    (alternatives; every single-word mend of spoken.substitutions, then pairs of the mends that
-    planned or lowered the cost, for the first three alternatives; spoken.insertions too) are scored by
-    the recogniser (score) and the most likely one is taken; a refusal reading refuses.
+    A reading of the audio is an alternative or a mended one that the planner plans, or the best
+    transcript or a mend of it that it refuses with every word in its place (reading_cost 0: the
+    planner said no to what the words mean, "the left leg of the T-shirt"), or one it refuses for an action that is no fold or a garment there is none
+    of. A mend counts only at reading_cost 0. The first alternative that plans at reading_cost 0 is
+    taken as it is; else the mends are searched (every single-word mend of spoken.substitutions
+    and spoken.insertions, then pairs of those that planned or lowered the cost, for the first
+    three alternatives) and, among the readings of the least (cost, number of edits, a plan before
+    a refusal), the recogniser's score (score) chooses; a mend that refuses does not count against an alternative
+    that plans. A refusal reading refuses.
 
     Returns {"heard": the best transcript, "hypotheses": the alternatives, "command": the text the
     planner runs or None, "plan": its sub-tasks or None, "how": "heard" | "alternative" | "mended" |
     None, "edits": [(heard word, mended word)], "reason": why the planner refused (command None)}."""
     out = {"heard": heard[0][0] if heard else "", "hypotheses": [t for t, _ in heard], "command": None,
            "plan": None, "how": None, "edits": [], "reason": "nothing was heard"}
-    pool, seen = [], set()  # (cost, text, plan or None, how, edits)
+    pool, seen = [], set()  # (cost, edits made, text, plan or None, how, edits, the planner's reason)
 
     def consider(words, edits, how):
         key = tuple(w for w in words if w.isalpha())
@@ -283,23 +285,21 @@ def choose(heard: list[tuple[str, float]], encoded=None, threads: int = THREADS)
         seen.add(key)
         text = spoken.sentence(words)
         steps, why = _plans(text)
-        if steps is None and not _refused_as_said(text):
-            return why
-        if steps is None and any(h in spoken.vocabulary() for h, _ in edits):
-            return why  # a refusal made by mending a word the planner knows ("sleeve" -> "glove")
         cost = reading_cost(text)
+        if steps is None and (cost > 0 or how == "alternative") and not _refused_as_said(text):
+            return why  # neither a plan nor a clear refusal of what was heard best: not a reading
         if edits and cost > 0:
             return why  # a mend must give every word its place
-        pool.append((cost, text, steps, how, list(edits), why))
+        pool.append((cost, len(edits), text, steps, how, list(edits), why))
         return why
 
     for k, (text, _) in enumerate(heard):
         why = consider(spoken.heard_words(text), [], "heard" if k == 0 else "alternative")
         if k == 0:
             out["reason"] = why or ""
-        if pool and pool[-1][0] == 0 and pool[-1][1] == spoken.sentence(spoken.heard_words(text)):
+        if pool and pool[-1][0] == 0 and pool[-1][3] and pool[-1][2] == spoken.sentence(spoken.heard_words(text)):
             break
-    if not any(c == 0 for c, *_ in pool):  # mend: one word, then pairs of the single mends that helped
+    if not any(p[0] == 0 and p[3] for p in pool):  # mend: one word, then pairs of the single mends that helped
         for text, _ in heard[:3]:
             words = spoken.heard_words(text)
             base = reading_cost(spoken.sentence(words))
@@ -310,23 +310,26 @@ def choose(heard: list[tuple[str, float]], encoded=None, threads: int = THREADS)
                 text = spoken.sentence(mended)
                 if _plans(text)[0] is not None or reading_cost(text) < base:
                     helped.append(sub)
-            if MAX_EDITS >= 2 and not any(c == 0 for c, *_ in pool):
+            if MAX_EDITS >= 2 and not any(p[0] == 0 for p in pool):
                 for pair in itertools.combinations(helped[:12], 2):
                     if pair[0][0] != pair[1][0]:
                         consider(*spoken.apply(words, pair), "mended")
-            if any(c == 0 for c, *_ in pool):
+            if any(p[0] == 0 for p in pool):
                 break
+    if any(p[3] and not p[1] for p in pool):  # what was heard plans: a mend does not refuse it
+        pool = [p for p in pool if p[3] or not p[1]]
     if not pool:
         return out
-    low = min(c for c, *_ in pool)
-    best = [p for p in pool if p[0] == low]
+    rank = lambda p: (p[0], p[1], p[3] is None)  # noqa: E731  (cost, edits made, a refusal after a plan)
+    low = min(rank(p) for p in pool)
+    best = [p for p in pool if rank(p) == low]
     if len(best) > 1:
         best = best[:MAX_SCORED]
-        scores = score(encoded, [b[1] for b in best], threads) if encoded is not None else [0.0] * len(best)
+        scores = score(encoded, [b[2] for b in best], threads) if encoded is not None else [0.0] * len(best)
         pick = best[int(np.argmax(scores))]
     else:
         pick = best[0]
-    _, text, steps, how, edits, why = pick
+    _, _, text, steps, how, edits, why = pick
     if steps is None:
         return {**out, "reason": why}
     return {**out, "command": text, "plan": steps, "how": how, "edits": edits}

@@ -53,16 +53,16 @@ def vocabulary() -> frozenset[str]:
 
 
 def prompt() -> str:
-    """The recogniser's prompt: the garments, parts, directions and connectives the planner knows,
-    then one command of each garment built from the grammar's nouns (a part "of the" garment "to"
-    another part), in the planner's spelling."""
-    garments = [L.canonical_garment(g) for g in G.GARMENTS]
+    """The recogniser's prompt: the garments (two everyday words of each), parts, directions and
+    connectives the planner knows, then one command of each garment built from the grammar's nouns
+    (a part "of the" garment "to" another part), in the planner's spelling."""
+    garments = [w for g in G.GARMENTS for w in L.GARMENT_WORDS[g]["seen"][:2]]
     nouns = list(dict.fromkeys(n for n in G.NOUNS_SAID.values() if n != "side"))
     sides = list(dict.fromkeys(G.SIDES.values()))
     plurals = [w for w, n in G.PLURALS_SAID.items() if n in ("corner", "sleeve", "leg")]
     links = [c for c in G.CONNECTIVES if "then" in c.split()]
     examples = []
-    for kind, name in zip(G.GARMENTS, garments):
+    for kind, name in zip(G.GARMENTS, garments[::2]):
         (noun, table), *_ = G.NOUNS[kind].items()
         (pick_sides, _), *_, (place_sides, _) = table.items()
         examples.append(f"fold the {' '.join(pick_sides)} {noun} of the {name} to the "
@@ -161,15 +161,18 @@ def sentence(words: Sequence[str]) -> str:
 
 def substitutions(words: Sequence[str]) -> list[tuple[int, str]]:
     """The single-word mends of a transcript: (position, replacement) with each word's near()
-    words (at most four; a word the planner knows never becomes a garment: "the" is not "tee"),
+    words (at most four; a word the planner knows never becomes a garment, "the" is not "tee", and
+    a garment word heard stays one),
     and first "of" for a short word before "the <garment>" ("the left sleeve on the T-shirt": the
     grammar's "<part> of the <garment>"); words the vocabulary does not hold first."""
     vocab = vocabulary()
-    garment_words = {w for names in G.GARMENTS.values() for n in names for w in n.split()}
+    garment_words = {w for names in (*G.GARMENTS.values(), G.OTHER_GARMENTS) for n in names for w in n.split()}
     out = []
     for i, w in enumerate(words):
         if not w.isalpha():
             continue
+        if w in garment_words and w in vocab:
+            continue  # the garment heard stays: mending it would fold (or escape refusing) another one
         alts = [v for v in near(w) if v != w and (w not in vocab or v not in garment_words)][:4]
         if (w != "of" and len(w) <= 5 and i + 2 < len(words) and words[i + 1] in G.DETERMINERS
                 and words[i + 2] in garment_words):
