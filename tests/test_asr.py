@@ -123,7 +123,8 @@ def test_what_names_another_action_or_garment_is_refused_as_heard_never_mended()
 def test_reading_cost_counts_the_words_the_grammar_cannot_place():
     assert asr.reading_cost("Fold the left sleeve of the T-shirt to the centre") == 0
     assert asr.reading_cost("Fold one leg of the trousers onto the other") == 0
-    assert asr.reading_cost("Fold the left sleeve on the T-shirt to the centre") == 1  # "on the T-shirt"
+    assert asr.reading_cost("Fold the lift sleeve of the T-shirt to the centre") == 1
+    assert asr.reading_cost("Fold the left in sleeve") == 1
     assert asr.reading_cost("Bring the bottom lift corner of the towel to the top right corner") == 1
     assert asr.reading_cost("Fold the shorting half") >= 1
 

@@ -34,6 +34,7 @@ import os
 import re
 import shutil
 import subprocess
+import warnings
 import wave
 from functools import lru_cache
 from pathlib import Path
@@ -107,8 +108,10 @@ def load_model(threads: int = THREADS):
         raise ValueError(f"threads must be a positive integer, got {threads!r}")
     os.environ.setdefault("HF_HUB_OFFLINE", "1")
     path = check_model()
-    from faster_whisper import WhisperModel
-    from faster_whisper.tokenizer import Tokenizer
+    with warnings.catch_warnings():  # tqdm's notice that no notebook progress bar is installed
+        warnings.simplefilter("ignore")
+        from faster_whisper import WhisperModel
+        from faster_whisper.tokenizer import Tokenizer
 
     model = WhisperModel(str(path), device="cpu", compute_type="int8", cpu_threads=threads,
                          local_files_only=True)
@@ -238,15 +241,13 @@ def _plans(text: str) -> tuple[list[str] | None, str]:
 def reading_cost(text: str) -> int:
     """How badly the planner's grammar reads a transcript: the words its vocabulary does not hold
     plus the verbs right after a part or a verb ("bring the bottom lift corner", "fold the lift
-    sleeve": "lift" breaks the part) plus a preposition between a part and the garment ("the left
-    sleeve on the T-shirt": the grammar says "of the T-shirt") plus the parts right after an
-    adverb ("the left in sleeve"). 0: every word has its place."""
+    sleeve": "lift" breaks the part) plus the parts right after an adverb ("the left in
+    sleeve"). 0: every word has its place."""
     vocab = spoken.vocabulary()
     cost = sum(w not in vocab for w in spoken.heard_words(text) if w.isalpha())
     for clause in G.clauses(text):
         kinds = [c.kind for c in G.chunks(clause)]
         cost += sum(a in ("part", "verb") and b == "verb" for a, b in zip(kinds, kinds[1:]))
-        cost += sum(kinds[i - 1:i + 2] == ["part", "prep", "garment"] for i in range(1, len(kinds)))
         cost += sum(a == "adverb" and b in ("part", "vague") for a, b in zip(kinds, kinds[1:]))
     return cost
 
@@ -261,15 +262,19 @@ def choose(heard: list[tuple[str, float]], encoded=None, threads: int = THREADS)
     """The command the planner can plan nearest to what was heard (the module docstring's steps 2
     to 4). heard: the decoder's alternatives, best first.
 
-    A reading of the audio is an alternative or a mended one that the planner plans, or the best
-    transcript or a mend of it that it refuses with every word in its place (reading_cost 0: the
-    planner said no to what the words mean, "the left leg of the T-shirt"), or one it refuses for an action that is no fold or a garment there is none
-    of. A mend counts only at reading_cost 0. The first alternative that plans at reading_cost 0 is
-    taken as it is; else the mends are searched (every single-word mend of spoken.substitutions
-    and spoken.insertions, then pairs of those that planned or lowered the cost, for the first
-    three alternatives) and, among the readings of the least (cost, number of edits, a plan before
-    a refusal), the recogniser's score (score) chooses; a mend that refuses does not count against an alternative
-    that plans. A refusal reading refuses.
+    A reading of the audio is an alternative or a mended one that the planner plans; or the best
+    transcript as heard that it refuses with every word in its place (reading_cost 0: the planner
+    said no to what the words mean, "the left leg of the T-shirt"); or one it refuses for an action
+    that is no fold or a garment there is none of, named by what was heard (not by a mend of a word
+    the planner knows). A mend counts only at reading_cost 0. The first alternative that plans at
+    reading_cost 0 is taken as it is; else the mends are searched (every single-word mend of
+    spoken.substitutions and spoken.insertions; then each of the first three single mends that
+    planned with every other single mend, and pairs of those that lowered the cost; for the first
+    three alternatives) and, among the readings of the least (cost, number of edits; a refusal as
+    heard counts one edit), the recogniser's score (score) chooses (without audio: a plan before a
+    refusal); a mend
+    that refuses does not count against an alternative that plans at reading_cost 0. A refusal
+    reading refuses.
 
     Returns {"heard": the best transcript, "hypotheses": the alternatives, "command": the text the
     planner runs or None, "plan": its sub-tasks or None, "how": "heard" | "alternative" | "mended" |
@@ -286,11 +291,14 @@ def choose(heard: list[tuple[str, float]], encoded=None, threads: int = THREADS)
         text = spoken.sentence(words)
         steps, why = _plans(text)
         cost = reading_cost(text)
-        if steps is None and (cost > 0 or how == "alternative") and not _refused_as_said(text):
-            return why  # neither a plan nor a clear refusal of what was heard best: not a reading
+        if steps is None and (cost > 0 or how != "heard") and not _refused_as_said(text):
+            return why  # neither a plan nor a refusal of what was heard best: not a reading
+        if steps is None and any(h in spoken.vocabulary() for h, _ in edits):
+            return why  # a refusal made by mending a word the planner knows ("sleeve" -> "glove")
         if edits and cost > 0:
             return why  # a mend must give every word its place
-        pool.append((cost, len(edits), text, steps, how, list(edits), why))
+        # a refusal of what was heard stands level with a single mend: the recogniser's score decides
+        pool.append((cost, max(len(edits), steps is None), text, steps, how, list(edits), why))
         return why
 
     for k, (text, _) in enumerate(heard):
@@ -303,24 +311,30 @@ def choose(heard: list[tuple[str, float]], encoded=None, threads: int = THREADS)
         for text, _ in heard[:3]:
             words = spoken.heard_words(text)
             base = reading_cost(spoken.sentence(words))
-            helped = []
-            for sub in spoken.substitutions(words) + spoken.insertions(words):
+            singles = spoken.substitutions(words) + spoken.insertions(words)
+            planned, lower = [], []
+            for sub in singles:
                 mended, edits = spoken.apply(words, [sub])
                 consider(mended, edits, "mended")
                 text = spoken.sentence(mended)
-                if _plans(text)[0] is not None or reading_cost(text) < base:
-                    helped.append(sub)
-            if MAX_EDITS >= 2 and not any(p[0] == 0 for p in pool):
-                for pair in itertools.combinations(helped[:12], 2):
+                if _plans(text)[0] is not None:
+                    planned.append(sub)
+                elif reading_cost(text) < base:
+                    lower.append(sub)
+            if MAX_EDITS >= 2 and not any(p[0] == 0 and p[3] for p in pool):
+                pairs = [(a, b) for a in planned[:3] for b in singles]  # a mend that plans, and one more
+                pairs += list(itertools.combinations(lower[:8], 2))
+                for pair in pairs:
                     if pair[0][0] != pair[1][0]:
-                        consider(*spoken.apply(words, pair), "mended")
-            if any(p[0] == 0 for p in pool):
+                        consider(*spoken.apply(words, sorted(pair)), "mended")
+            if any(p[0] == 0 and p[3] for p in pool):
                 break
-    if any(p[3] and not p[1] for p in pool):  # what was heard plans: a mend does not refuse it
+    if any(p[3] and not p[1] and not p[0] for p in pool):  # heard plans cleanly: a mend does not refuse it
         pool = [p for p in pool if p[3] or not p[1]]
     if not pool:
         return out
-    rank = lambda p: (p[0], p[1], p[3] is None)  # noqa: E731  (cost, edits made, a refusal after a plan)
+    # (cost, edits); without audio to score them, a plan before a refusal
+    rank = lambda p: (p[0], p[1], encoded is None and p[3] is None)  # noqa: E731
     low = min(rank(p) for p in pool)
     best = [p for p in pool if rank(p) == low]
     if len(best) > 1:
