@@ -11,7 +11,8 @@ and overall:
 - same_plan_pct: the chosen command plans the same sub-tasks as the typed one (a command the planner
   refuses typed must be refused spoken);
 - s_per_utterance: the recogniser's wall time per utterance (decoding, choosing, mending and
-  scoring; not the synthesis).
+  scoring; not the synthesis); cpu_s_per_utterance: the CPU time of the process over the same span
+  (with one thread, what the utterance costs one core, whatever else the machine is running).
 `run` prints one JSON line per voice and returns the overall figures (the bench command prints
 them as the last line).
 """
@@ -65,6 +66,7 @@ def _figures(rows: list[dict]) -> dict:
     pct = lambda key: round(100.0 * sum(r[key] for r in rows) / n, 1)  # noqa: E731
     return {"utterances": n, "exact_heard_pct": pct("exact_heard"), "exact_command_pct": pct("exact_command"),
             "same_plan_pct": pct("same_plan"), "s_per_utterance": round(sum(r["s"] for r in rows) / n, 3),
+            "cpu_s_per_utterance": round(sum(r["cpu_s"] for r in rows) / n, 3),
             "max_s": round(max(r["s"] for r in rows), 3)}
 
 
@@ -88,11 +90,11 @@ def run(fast: bool = False, voices: Sequence[str] | str | None = None, n: int | 
             rows = []
             for i, (which, c) in enumerate(cmds):
                 wav = asr.say(c, Path(tmp) / f"u{i}.wav", voice=voice)
-                t = time.perf_counter()
+                t, cpu = time.perf_counter(), time.process_time()
                 got = asr.recognise(wav, threads)
-                s = time.perf_counter() - t
+                s, cpu = time.perf_counter() - t, time.process_time() - cpu
                 same = (got["plan"] if got["command"] is not None else None) == typed[c]
-                rows.append({"list": which, "s": s, "same_plan": same,
+                rows.append({"list": which, "s": s, "cpu_s": cpu, "same_plan": same,
                              "exact_heard": _words(got["heard"]) == _words(c),
                              "exact_command": _words(got["command"]) == _words(c)})
                 if not same:
