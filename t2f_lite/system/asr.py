@@ -267,14 +267,13 @@ def choose(heard: list[tuple[str, float]], encoded=None, threads: int = THREADS)
     said no to what the words mean, "the left leg of the T-shirt"); or one it refuses for an action
     that is no fold or a garment there is none of, named by what was heard (not by a mend of a word
     the planner knows). A mend counts only at reading_cost 0. The first alternative that plans at
-    reading_cost 0 is taken as it is; else the mends are searched (every single-word mend of
-    spoken.substitutions and spoken.insertions; then each of the first three single mends that
-    planned with every other single mend, and pairs of those that lowered the cost; for the first
-    three alternatives) and, among the readings of the least (cost, number of edits; a refusal as
-    heard counts one edit), the recogniser's score (score) chooses (without audio: a plan before a
-    refusal); a mend
-    that refuses does not count against an alternative that plans at reading_cost 0. A refusal
-    reading refuses.
+    reading_cost 0 is taken as it is; else the mends are searched, for the first three
+    alternatives: every single mend (spoken.substitutions, spoken.insertions, spoken.merges), then
+    each of the first three single mends that planned with every other one, and pairs of those
+    that lowered the cost. Among the readings of the least (cost, number of edits; a refusal as
+    heard counts one edit) the recogniser's score (score) chooses (without audio: a plan before a
+    refusal); a mend that refuses does not count against an alternative that plans at
+    reading_cost 0. A refusal reading refuses.
 
     Returns {"heard": the best transcript, "hypotheses": the alternatives, "command": the text the
     planner runs or None, "plan": its sub-tasks or None, "how": "heard" | "alternative" | "mended" |
@@ -311,7 +310,7 @@ def choose(heard: list[tuple[str, float]], encoded=None, threads: int = THREADS)
         for text, _ in heard[:3]:
             words = spoken.heard_words(text)
             base = reading_cost(spoken.sentence(words))
-            singles = spoken.substitutions(words) + spoken.insertions(words)
+            singles = spoken.substitutions(words) + spoken.insertions(words) + spoken.merges(words)
             planned, lower = [], []
             for sub in singles:
                 mended, edits = spoken.apply(words, [sub])
@@ -324,9 +323,10 @@ def choose(heard: list[tuple[str, float]], encoded=None, threads: int = THREADS)
             if MAX_EDITS >= 2 and not any(p[0] == 0 and p[3] for p in pool):
                 pairs = [(a, b) for a in planned[:3] for b in singles]  # a mend that plans, and one more
                 pairs += list(itertools.combinations(lower[:8], 2))
-                for pair in pairs:
-                    if pair[0][0] != pair[1][0]:
-                        consider(*spoken.apply(words, sorted(pair)), "mended")
+                for (a, b) in pairs:
+                    if a[1] <= b[0] or b[1] <= a[0]:  # spans apart (an insertion before a word is apart from it)
+                        if (a[0], a[1]) != (b[0], b[1]):
+                            consider(*spoken.apply(words, [a, b]), "mended")
             if any(p[0] == 0 and p[3] for p in pool):
                 break
     if any(p[3] and not p[1] and not p[0] for p in pool):  # heard plans cleanly: a mend does not refuse it

@@ -14,7 +14,8 @@ language (data/language.py); no second word list is typed.
   number words ("4" -> "four") and spelling ("center" -> "centre"), its singular or plural, words
   that sound alike by a small phonetic key (`sound`: "write" and "right", "for" and "four"), and
   words one or two letters away ("lift" -> "left", "of" -> "on").
-- `insertions(words)`: a dropped short word put back ("in", "up", "of").
+- `insertions(words)`: a dropped short word put back ("in", "up", "of"); `merges(words)`: one
+  word heard as two ("trite angle" -> "triangle").
 - `mends(words, edits)`: the transcripts within `edits` word substitutions of the heard words,
   fewest first; a short word before "the <garment>" may also be "of" ("the left sleeve on the
   T-shirt": the grammar's "<part> of the <garment>"). asr.py plans them and lets the recogniser's own score choose among those that plan.
@@ -53,14 +54,16 @@ def vocabulary() -> frozenset[str]:
 
 
 def prompt() -> str:
-    """The recogniser's prompt: the garments (two everyday words of each), parts, directions and
-    connectives the planner knows, then one command of each garment built from the grammar's nouns
+    """The recogniser's prompt: the garments (two everyday words of each), parts, directions,
+    connectives and the shape words of the known commands ("triangle", "twice") the planner knows, then one command of each garment built from the grammar's nouns
     (a part "of the" garment "to" another part), in the planner's spelling."""
     garments = [w for g in G.GARMENTS for w in L.GARMENT_WORDS[g]["seen"][:2]]
     nouns = list(dict.fromkeys(n for n in G.NOUNS_SAID.values() if n != "side"))
     sides = list(dict.fromkeys(G.SIDES.values()))
     plurals = [w for w, n in G.PLURALS_SAID.items() if n in ("corner", "sleeve", "leg")]
     links = [c for c in G.CONNECTIVES if "then" in c.split()]
+    said = {w for _, c in L.commands("all") for w in G.words(c)}
+    shapes = [w for w in G.SHAPE_WORDS if w in said and len(w) >= 5]
     examples = []
     for kind, name in zip(G.GARMENTS, garments[::2]):
         (noun, table), *_ = G.NOUNS[kind].items()
@@ -69,7 +72,7 @@ def prompt() -> str:
                         f"{' '.join(place_sides)} {noun}")
     return (f"Fold the {', the '.join(garments[:-1])} or the {garments[-1]}. "
             f"The {', '.join(sides)} {', '.join(nouns)}; both {', '.join(plurals)}. "
-            f"Fold it in half from {sides[2]} to {sides[3]}, {', '.join(links)}. "
+            f"Fold it in half from {sides[2]} to {sides[3]}, {', '.join(links)}; {', '.join(shapes)}. "
             + sentence(G.words(", then ".join(examples))) + ".")
 
 
@@ -159,12 +162,12 @@ def sentence(words: Sequence[str]) -> str:
     return text[:1].upper() + text[1:]
 
 
-def substitutions(words: Sequence[str]) -> list[tuple[int, str]]:
-    """The single-word mends of a transcript: (position, replacement) with each word's near()
+def substitutions(words: Sequence[str]) -> list[tuple[int, int, str]]:
+    """The single-word mends of a transcript: (i, i + 1, replacement) with each word's near()
     words (at most four; a word the planner knows never becomes a garment, "the" is not "tee", and
-    a garment word heard stays one),
-    and first "of" for a short word before "the <garment>" ("the left sleeve on the T-shirt": the
-    grammar's "<part> of the <garment>"); words the vocabulary does not hold first."""
+    a garment word heard stays one), and first "of" for a short word before "the <garment>" ("the
+    left sleeve on the T-shirt": the grammar's "<part> of the <garment>"); words the vocabulary
+    does not hold first."""
     vocab = vocabulary()
     garment_words = {w for names in (*G.GARMENTS.values(), G.OTHER_GARMENTS) for n in names for w in n.split()}
     out = []
@@ -178,25 +181,38 @@ def substitutions(words: Sequence[str]) -> list[tuple[int, str]]:
                 and words[i + 2] in garment_words):
             alts = ["of"] + [v for v in alts if v != "of"]
         out += [(w in vocab, i, v) for v in alts]
-    return [(i, v) for _, i, v in sorted(out, key=lambda o: (o[0], o[1]))]
+    return [(i, i + 1, v) for _, i, v in sorted(out, key=lambda o: (o[0], o[1]))]
 
 
-def insertions(words: Sequence[str]) -> list[tuple[int, str]]:
+def insertions(words: Sequence[str]) -> list[tuple[int, int, str]]:
     """Single-word mends that put back a short word the recogniser dropped ("fold both sleeves in
-    and then ...", "the left sleeve of the T-shirt"): (position, that word followed by the heard
-    word) for the grammar's one-word adverbs of two letters and "of"."""
+    and then ...", "the left sleeve of the T-shirt"): (i, i, word) inserts before words[i], for
+    the grammar's one-word adverbs of two letters and "of"."""
     short = [w for w in (*G.ADVERBS, "of") if len(w) == 2]
-    return [(i, f"{v} {words[i]}") for i in range(1, len(words)) for v in dict.fromkeys(short)
-            if words[i - 1] != v]
+    return [(i, i, v) for i in range(1, len(words)) for v in dict.fromkeys(short) if words[i - 1] != v]
 
 
-def apply(words: Sequence[str], subs: Sequence[tuple[int, str]]) -> tuple[list[str], list[tuple[str, str]]]:
-    """(the words with the substitutions made, [(heard, mended), ...]); a replacement may be two
-    words ("shirt in")."""
+def merges(words: Sequence[str]) -> list[tuple[int, int, str]]:
+    """Mends of one word heard as two ("trite angle" -> "triangle"): (i, i + 2, word) for a
+    vocabulary word of six letters or more within two letters of the two heard words run together,
+    one of them a word the vocabulary does not hold."""
+    vocab = vocabulary()
+    out = []
+    for i in range(len(words) - 1):
+        a, b = words[i], words[i + 1]
+        if a.isalpha() and b.isalpha() and (a not in vocab or b not in vocab):
+            joined = a + b
+            out += [(i, i + 2, v) for v in sorted(vocab) if len(v) >= 6 and edit_distance(joined, v) <= 2]
+    return out
+
+
+def apply(words: Sequence[str], subs: Sequence[tuple[int, int, str]]) -> tuple[list[str], list[tuple[str, str]]]:
+    """(the words with the mends (i, j, replacement: words[i:j] replaced) made, [(heard, mended),
+    ...]); the spans must not overlap; a replacement may be two words ("shirt in")."""
     new = list(words)
-    for i, v in subs:
-        new[i] = v
-    return " ".join(new).split(), [(words[i], v) for i, v in subs]
+    for i, j, v in sorted(subs, reverse=True):
+        new[i:j] = v.split()
+    return new, [(" ".join(words[i:j]), v) for i, j, v in sorted(subs)]
 
 
 def mends(words: Sequence[str], edits: int = 2, most: int = 256) -> list[tuple[list[str], list[tuple[str, str]]]]:
@@ -206,7 +222,7 @@ def mends(words: Sequence[str], edits: int = 2, most: int = 256) -> list[tuple[l
     out = [(list(words), [])]
     for k in range(1, edits + 1):
         for chosen in itertools.combinations(singles, k):
-            if len({i for i, _ in chosen}) == k:
+            if len({i for i, _, _ in chosen}) == k:
                 out.append(apply(words, chosen))
                 if len(out) >= most:
                     return out
