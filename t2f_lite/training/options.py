@@ -10,7 +10,7 @@ import sys
 
 import numpy as np
 import torch
-from tqdm.auto import tqdm
+from tqdm import tqdm
 
 
 def progress_bar(total: int | None, desc: str, enabled: bool = True, initial: int = 0):

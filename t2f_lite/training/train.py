@@ -143,6 +143,7 @@ def run(demos: dict, out: str | os.PathLike, config: dict | None = None, backbon
             model.load_state_dict(init)
         except RuntimeError as exc:
             raise ValueError(f"the init weights do not match the config: {str(exc)[:300]}") from None
+    model.to(dev)
     params = [p for p in model.parameters() if p.requires_grad]
     if not params:
         raise ValueError("nothing to train: the model has no trainable parameters")
@@ -184,7 +185,7 @@ def run(demos: dict, out: str | os.PathLike, config: dict | None = None, backbon
     if not 0 <= n_parts <= most:
         raise ValueError(f"config 'grounding_parts' must be between 0 and {most} (the named keypoints of the "
                          f"smallest garment besides the pick and place parts), got {n_parts}")
-    model.to(dev).train()
+    model.train()
     while step < steps:
         for g in opt.param_groups:
             g["lr"] = lr * min(1.0, (step + 1) / 50) * 0.5 * (1 + math.cos(math.pi * step / steps))
