@@ -54,16 +54,14 @@ def vocabulary() -> frozenset[str]:
 
 
 def prompt() -> str:
-    """The recogniser's prompt: the garments (two everyday words of each), parts, directions,
-    connectives and the shape words of the known commands ("triangle", "twice") the planner knows, then one command of each garment built from the grammar's nouns
+    """The recogniser's prompt: the garments (two everyday words of each), parts, directions and
+    connectives the planner knows, then one command of each garment built from the grammar's nouns
     (a part "of the" garment "to" another part), in the planner's spelling."""
     garments = [w for g in G.GARMENTS for w in L.GARMENT_WORDS[g]["seen"][:2]]
     nouns = list(dict.fromkeys(n for n in G.NOUNS_SAID.values() if n != "side"))
     sides = list(dict.fromkeys(G.SIDES.values()))
     plurals = [w for w, n in G.PLURALS_SAID.items() if n in ("corner", "sleeve", "leg")]
     links = [c for c in G.CONNECTIVES if "then" in c.split()]
-    said = {w for _, c in L.commands("all") for w in G.words(c)}
-    shapes = [w for w in G.SHAPE_WORDS if w in said and len(w) >= 5]
     examples = []
     for kind, name in zip(G.GARMENTS, garments[::2]):
         (noun, table), *_ = G.NOUNS[kind].items()
@@ -72,7 +70,7 @@ def prompt() -> str:
                         f"{' '.join(place_sides)} {noun}")
     return (f"Fold the {', the '.join(garments[:-1])} or the {garments[-1]}. "
             f"The {', '.join(sides)} {', '.join(nouns)}; both {', '.join(plurals)}. "
-            f"Fold it in half from {sides[2]} to {sides[3]}, {', '.join(links)}; {', '.join(shapes)}. "
+            f"Fold it in half from {sides[2]} to {sides[3]}, {', '.join(links)}. "
             + sentence(G.words(", then ".join(examples))) + ".")
 
 
