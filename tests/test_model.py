@@ -147,13 +147,28 @@ def test_shipped_checkpoints_load_with_their_model_cards(name):
     # its model card (assets/<name>.json) belongs to it and carries the measured figures
     import json
 
-    info = json.loads(path.with_suffix(".json").read_text())
+    from t2f_lite.data.protocol import wilson_interval
+    from t2f_lite.training.recipes import recipe_commands
+
+    text = path.with_suffix(".json").read_text()
+    info = json.loads(text)
+    assert len(text.splitlines()) <= 80                       # a card is short; long tables live beside it
     assert info["train_steps"] == m.meta["steps"] and info["seed"] == m.meta["seed"]
-    assert any(c.startswith("python -m t2f_lite train") for c in info["commands"])
-    assert info["kind"] == name and info["wording"]
-    ev = info["evaluation_50_episodes"]
+    assert info["recipe"] == recipe_commands(name)            # exactly its recipe's commands
+    assert not any(p in text for p in ("/work/", "/tmp/", "/root/", "/home/"))    # no machine paths
+    assert info["kind"] == name and info["wording"] and info["recipe_time_s"]["total"] > 0
+    assert info["config"] == {k: v for k, v in m.config.items() if k != "vocab"}
+    ev = json.loads((path.parent / info["evaluation_file"]).read_text())
     conditions = ("SI", "UI", "UT") if name == "benchmark" else ("open",)
-    assert set(conditions) <= set(ev) and all(0 <= ev[c]["avg"]["sr"] <= 100 for c in conditions)
+    assert set(conditions) <= set(ev)
+    for c in conditions:
+        avg, summary = ev[c]["avg"], info["evaluation_summary"][c]
+        assert 0 <= avg["sr"] <= 100 and avg["sr_ci"][0] <= avg["sr"] <= avg["sr_ci"][1]
+        assert summary["sr"] == round(avg["sr"], 1) and summary["n_steps"] == avg["n_steps"]
+        for row, cell in ev[c].items():                        # each row's interval is its own count's
+            if row != "avg":
+                k = round(cell["sr"] * cell["n_steps"] / 100)
+                assert np.allclose(cell["sr_ci"], wilson_interval(k, cell["n_steps"]))
 
 
 def test_checkpoints_by_name_path_or_default(tmp_path):
