@@ -183,3 +183,16 @@ def test_train_cli_end_to_end_on_a_tiny_folder(tmp_path, capsys):
     _, frozen = M.frozen_backbone()
     base = M.frozen_backbone(out)[1]
     assert all(torch.equal(base[k], frozen[k]) for k in frozen)          # the encoder stayed frozen
+
+
+@pytest.mark.skipif(__import__("torch").cuda.is_available(), reason="this machine has CUDA")
+@pytest.mark.parametrize("argv", [["demo", "Fold the towel", "--device", "cuda"],
+                                  ["evaluate", "--episodes", "1", "--device", "cuda"],
+                                  ["bench", "model", "--fast", "--device", "cuda"]])
+def test_device_cuda_without_cuda_is_a_clear_error(argv, capsys, tmp_path, monkeypatch):
+    """--device cuda on a machine without CUDA: exit 2 and a message naming what is available."""
+    from t2f_lite.commands.main import main as cli
+
+    monkeypatch.chdir(tmp_path)
+    assert cli(argv) == 2
+    assert "no CUDA device" in capsys.readouterr().err

@@ -12,18 +12,20 @@ import sys
 import time
 from pathlib import Path
 
-from t2f_lite.perception.model import CHECKPOINTS, DEFAULT_CHECKPOINT
+from t2f_lite.perception.model import CHECKPOINTS, DEFAULT_CHECKPOINT, load_model
 from t2f_lite.planning.planner import PlanError
 from t2f_lite.robot.ur5 import UnreachableError
 from t2f_lite.sim.metrics import SUCCESS_MPD_M
 from t2f_lite.system import asr
 from t2f_lite.system.episode_files import write_episode
 from t2f_lite.system.pipeline import run
+from t2f_lite.training.options import DEVICES, resolve_device
 
 
 def main(argv: list[str]) -> int:
     """`python -m t2f_lite demo "Fold the T-shirt" [--seed S] [--out DIR] [--audio F.wav] [--say]
-    [--checkpoint full|benchmark|PATH] [--json] [--no-html]`: the whole system on one command;
+    [--checkpoint full|benchmark|PATH] [--device cpu|cuda|auto] [--json] [--no-html]`: the whole system
+    on one command;
     writes the episode folder."""
     t_start = time.perf_counter()
     ap = argparse.ArgumentParser(prog="python -m t2f_lite demo", description=main.__doc__)
@@ -40,8 +42,10 @@ def main(argv: list[str]) -> int:
                          "which knows every sub-task the planner writes; benchmark is the held-out one)")
     ap.add_argument("--json", action="store_true", help="end with one JSON line of the results")
     ap.add_argument("--no-html", action="store_true", help="skip the meshcat HTML (faster)")
+    ap.add_argument("--device", default="cpu", choices=DEVICES, help="where the perception model runs (default cpu)")
     a = ap.parse_args(argv)
     try:
+        device = resolve_device(a.device)                    # a clear error before any work
         if a.audio is not None:
             if not asr.is_audio(a.audio):
                 print(f"error: --audio takes a .wav file, got {a.audio!r}", file=sys.stderr)
@@ -67,7 +71,8 @@ def main(argv: list[str]) -> int:
                    "mended": "mended: " + ", ".join(f"{h!r} -> {m!r}" for h, m in speech["edits"])}[speech["how"]]
             print(f"command: {speech['command']!r} ({how})", flush=True)
             source = speech["command"]
-        ep = run(source, seed=a.seed, policy=policy, model=None if policy else a.checkpoint, speech=speech)
+        model = None if policy else (a.checkpoint if device.type == "cpu" else load_model(a.checkpoint).to(device))
+        ep = run(source, seed=a.seed, policy=policy, model=model, speech=speech)
         files = write_episode(ep, a.out, html=not a.no_html)
     except (PlanError, ValueError, FileNotFoundError, RuntimeError, UnreachableError) as exc:
         print(f"error: {exc}", file=sys.stderr)
