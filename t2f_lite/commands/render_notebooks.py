@@ -18,6 +18,9 @@ from contextlib import contextmanager
 from pathlib import Path
 from typing import Iterator
 
+from t2f_lite.commands.common import first_paragraph
+from t2f_lite.io import write_text
+
 ROOT = Path(__file__).resolve().parents[2]
 SOURCE_DIR = ROOT / "notebooks"
 RENDER_DIR = ROOT / "docs" / "notebooks"
@@ -82,8 +85,6 @@ def render(source: Path, out_dir: Path, kernel: str, timeout_s: float = DEFAULT_
     import nbformat
     from nbclient import NotebookClient
 
-    from t2f_lite.io import write_text
-
     nb = nbformat.read(source, as_version=4)
     client = NotebookClient(nb, kernel_name=kernel, timeout=int(timeout_s), allow_errors=False,
                             record_timing=False, resources={"metadata": {"path": str(source.parent)}})
@@ -95,8 +96,6 @@ def render(source: Path, out_dir: Path, kernel: str, timeout_s: float = DEFAULT_
 
 def main(argv: list[str]) -> int:
     """`python -m t2f_lite render-notebooks [--only NAME ...] [--out DIR] [--timeout S]`."""
-    from t2f_lite.commands.common import first_paragraph
-
     parser = argparse.ArgumentParser(prog="python -m t2f_lite render-notebooks",
                                      description=first_paragraph(__doc__))
     parser.add_argument("--only", nargs="+", metavar="NAME", default=None,
