@@ -1,5 +1,5 @@
 """The package's import graph, read with ast: no import circles between modules, and every
-package-internal import at module top (only heavy optional packages such as meshcat, pocketsphinx
+package-internal import at module top (only heavy optional packages such as meshcat, faster_whisper
 or IPython are imported inside functions, and those are not package-internal)."""
 from __future__ import annotations
 
