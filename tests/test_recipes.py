@@ -196,3 +196,14 @@ def test_device_cuda_without_cuda_is_a_clear_error(argv, capsys, tmp_path, monke
     monkeypatch.chdir(tmp_path)
     assert cli(argv) == 2
     assert "no CUDA device" in capsys.readouterr().err
+
+
+def test_quick_recipe_trains_with_train_defaults_but_its_learning_rate():
+    """The quick recipe's train line: the shipped configuration (no --set), QUICK_STEPS (no --steps),
+    the data it made, and QUICK_LR, which ablate uses for every cell too."""
+    from t2f_lite.training.recipes import recipe_commands
+    from t2f_lite.training.train import QUICK_LR
+
+    line = shlex.split(next(c for c in recipe_commands("quick", "Q") if " train " in c))
+    assert "--set" not in line and "--steps" not in line and "--init" not in line
+    assert float(line[line.index("--lr") + 1]) == QUICK_LR and line[line.index("--data") + 1] == "Q/train3k"

@@ -32,7 +32,7 @@ from t2f_lite.data.tasks import TASK_NAMES
 from t2f_lite.io import write_json
 from t2f_lite.perception.model import frozen_backbone, model_policy, trainable_fraction
 from t2f_lite.training import pretrain, train
-from t2f_lite.training.train import QUICK_STEPS
+from t2f_lite.training.train import QUICK_LR, QUICK_STEPS
 from t2f_lite.training.demos import demos_from_records
 from t2f_lite.training.diagnostics import pixel_errors
 
@@ -85,7 +85,7 @@ def markdown(results: dict, episodes: int, seed: int, n_demos: int) -> str:
     95 % interval and step count, the mean of the 15 task-condition cells, the trainable share."""
     lines = ["# Ablations in miniature (tables II and III)", "",
              f"Each cell: the quick recipe with one axis changed ({QUICK_STEPS} steps, seed {seed}, {n_demos} "
-             f"training demonstrations, batch 16, Adam lr 1e-3), then `protocol.evaluate` with {episodes} "
+             f"training demonstrations, batch 16, Adam lr {QUICK_LR:g}), then `protocol.evaluate` with {episodes} "
              "episodes per task and condition. Step success (%) [Wilson 95 % interval] (n policy steps) per "
              "condition; Avg = mean of the 15 task-condition cells.", "",
              "| table | cell | trainable % | SI | UI | UT | Avg |", "|---|---|---|---|---|---|---|"]
@@ -142,7 +142,7 @@ def ablate(demos: dict, episodes: int, seed: int, workdir: str | Path, cells: li
         peft, fusion, bb = CELLS[key]
         t0 = time.perf_counter()
         model = train.run(demos, work / f"{key}.pt", {"peft": peft, "fusion": fusion, "encoder": enc_cfg},
-                          backbones[bb], QUICK_STEPS, seed, progress=True, threads=threads,
+                          backbones[bb], QUICK_STEPS, seed, lr=QUICK_LR, progress=True, threads=threads,
                           meta={"command": f"python -m t2f_lite ablate --cells {key} --seed {seed}"})
         table = evaluate(model_policy(model), episodes=episodes, seed=seed, progress=True)
         results[key] = {"table": table, "steps": model.meta["steps"], "episodes": episodes,

@@ -4,9 +4,10 @@ card reports. `python -m t2f_lite recipe NAME [--out DIR] [--dry-run]` runs one 
 
 - quick: the paper's setting, fast. The shipped frozen SigLIP-lite encoder (the paper too freezes a
   pretrained encoder) with fresh DoRA adapters, fusion and decoders, trained on 3,000 fresh
-  training demonstrations for 1,500 steps: `train`'s defaults, so it is also what `train` with no
-  option does. A student's run: a few minutes on a 2-core laptop (docs/experiments.md has the
-  time of each part).
+  training demonstrations for 1,300 steps (`train`'s defaults) at a peak learning rate of 2e-3
+  (twice train's default: measured better for a budget this short, docs/experiments.md). A
+  student's run: about ten minutes on a 2-core laptop (t2f_lite/assets/quick.json has the time of
+  each command).
 - benchmark: the shipped benchmark checkpoint (t2f_lite/assets/benchmark.pt), its stages as they
   were run: 16,000 training demonstrations, SigLIP-lite pretrained 595 steps, 8,498 steps of
   training without the grounding prior, the part grounding loss and the mirror-blind stem, then
@@ -45,7 +46,7 @@ BENCHMARK_STAGES = [
 RECIPES = {
     "quick": [
         "python -m t2f_lite dataset --out {out}/train3k --n 3000 --seed 0",
-        "python -m t2f_lite train --data {out}/train3k --out {out}/quick.pt",
+        "python -m t2f_lite train --data {out}/train3k --lr 2e-3 --out {out}/quick.pt",     # train.QUICK_LR
         "python -m t2f_lite evaluate --checkpoint {out}/quick.pt --episodes 20 --json --out {out}/quick_eval.json",
     ],
     "benchmark": BENCHMARK_STAGES + [

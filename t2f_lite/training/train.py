@@ -52,7 +52,8 @@ from t2f_lite.training.losses import gaussian_batch, grounding_loss, heatmap_los
 from t2f_lite.training.options import check_run_options, flushed_denormals, progress_bar, resolve_device
 
 UNK_PROB = 0.1
-QUICK_DEMOS, QUICK_STEPS = 3000, 1500     # the quick recipe's data and budget: train's defaults (recipes.py)
+QUICK_DEMOS, QUICK_STEPS = 3000, 1300     # the quick recipe's data and budget: train's defaults (recipes.py)
+QUICK_LR = 2e-3                           # the quick recipe's peak learning rate (train's default: 1e-3)
 KINDS = {"benchmark": BENCHMARK_SPLITS, "full": TRAIN_SPLITS}      # a checkpoint kind -> the splits it reads
 
 
