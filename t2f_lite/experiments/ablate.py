@@ -86,14 +86,14 @@ def markdown(results: dict, episodes: int, seed: int, n_demos: int) -> str:
     lines = ["# Ablations in miniature (tables II and III)", "",
              f"Each cell: the quick recipe with one axis changed ({QUICK_STEPS} steps, seed {seed}, {n_demos} "
              f"training demonstrations, batch 16, Adam lr {QUICK_LR:g}), then `protocol.evaluate` with {episodes} "
-             "episodes per task and condition. Step success (%) [Wilson 95 % interval] (n policy steps) per "
-             "condition; Avg = mean of the 15 task-condition cells.", "",
-             "| table | cell | trainable % | SI | UI | UT | Avg |", "|---|---|---|---|---|---|---|"]
+             "episodes per task and condition unless the row says otherwise. Step success (%) [Wilson 95 % "
+             "interval] (n policy steps) per condition; Avg = mean of the 15 task-condition cells.", "",
+             "| table | cell | trainable % | episodes | SI | UI | UT | Avg |", "|---|---|---|---|---|---|---|---|"]
     for key in CELLS:
         if key in results:
             r, t = results[key], results[key]["table"]
             table = "II" if key in ("transformer", "softmax", "random") else ("II, III" if key == "dora" else "III")
-            lines.append(f"| {table} | {NAMES[key]} | {r['trainable_pct']:.2f} | " + " | ".join(
+            lines.append(f"| {table} | {NAMES[key]} | {r['trainable_pct']:.2f} | {r.get('episodes', episodes)} | " + " | ".join(
                 _cond(t[c]["avg"]) for c in CONDITIONS) + f" | {_avg15(t):.1f} |")
     lines += _pixel_lines(results)
     return "\n".join(lines + [""])
