@@ -205,7 +205,7 @@ def test_ablation_pixel_table_and_markdown():
                            10, 2, 100)
     lo, hi = wilson_interval(25, 50)              # five rows of 10 steps: the effective count is 50
     avg = f"50.0 [{lo:.1f}, {hi:.1f}] (n 50)"
-    assert f"| II, III | DoRA (the quick recipe) | 4.40 | {avg} | {avg} | {avg} | 50.0 |" in text
+    assert f"| II, III | DoRA (the quick recipe) | 4.40 | 10 | {avg} | {avg} | {avg} | 50.0 |" in text   # episodes 10
     assert f"{ablate.QUICK_STEPS} steps, seed 2, 100 training demonstrations" in text
     assert "with 10 episodes per task" in text
     row = f"| DoRA (the quick recipe) | {px['SI']['pick_median_px']:.1f} | {px['SI']['place_median_px']:.1f} |"
