@@ -9,7 +9,7 @@ quick recipe's data and budget (`python -m t2f_lite recipe quick` is the whole r
   or one generated into runs/demos_train_<n>_0 when none is given.
 - Start: --init takes a SigLIP-lite backbone (`pretrain`'s output: fresh adapters, fusion and
   decoders on it) or a perception checkpoint (benchmark, full or a path: its architecture and all
-    its weights are fine-tuned, with a fresh optimizer); without it, the shipped frozen encoder
+  its weights are fine-tuned, with a fresh optimizer); without it, the shipped frozen encoder
   (model.frozen_backbone) with fresh adapters, fusion and decoders. The checkpoint written records
   the init file's path, md5 and meta ("init").
 - Configuration: model.DEFAULT_CONFIG, changed by --set KEY=VALUE (e.g. `--set prior=0
