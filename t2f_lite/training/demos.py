@@ -3,9 +3,9 @@ without holding their images in memory, or records made on the fly (notebooks, t
 
 A demonstrations dictionary ("demos") holds "rgb" (N, H, W, 3) uint8 and "depth" (N, H, W) float32
 image rows, numpy arrays "pick", "place" (N, 2) float32 pixels and "keypoints" (N, N_KEYPOINTS, 2)
-float32 (with "targets" (N, N_KEYPOINTS, 2) float32 and "covered" (N, N_KEYPOINTS) bool where stored:
-dataset.keypoint_targets), and lists "garment", "pick_part", "place_part", "instruction", "task", "condition" (one per
-demonstration).
+float32 (with "targets" (N, N_KEYPOINTS, 2) float32 and "covered" (N, N_KEYPOINTS) bool where
+stored: dataset.keypoint_targets), and lists "garment", "pick_part", "place_part", "instruction",
+"task", "condition" (one per demonstration).
 
 Memory: a folder's images are held row by row compressed (PackedRows: zlib, unpacked when a batch
 asks for them), never as one raw array: 24,000 demonstrations are 8.4 GB of raw images and about
@@ -23,7 +23,7 @@ import numpy as np
 
 from t2f_lite.data.dataset import generate, load_index, load_shard
 
-IMAGE_KEYS = ("rgb", "depth")                    # read from disk row by row
+IMAGE_KEYS = ("rgb", "depth")                    # packed row by row (PackedRows)
 ARRAY_KEYS = ("pick", "place", "keypoints")      # small: held in memory
 OPTIONAL_KEYS = ("targets", "covered")           # every keypoint's place pixel and cover flag (when stored)
 LIST_KEYS = ("garment", "pick_part", "place_part", "instruction", "task", "condition")
