@@ -1,12 +1,17 @@
 """t2f_lite: Talk2Fold in miniature, for teaching (see README.md for the map of the paper).
 
 The public plain functions are imported lazily, so `import t2f_lite` stays fast and a notebook pays
-only for the components it uses.
+only for the components it uses. Importing the package first sets the CPU thread policy (cpu.py:
+OpenMP's waiting threads sleep instead of spinning), which must happen before torch is imported.
 """
 from __future__ import annotations
 
 import importlib
 from typing import Any
+
+from t2f_lite.cpu import apply_thread_policy
+
+apply_thread_policy()       # before torch loads OpenMP: waiting threads sleep, not spin (cpu.py)
 
 __version__ = "0.1.0"
 

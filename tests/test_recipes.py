@@ -13,7 +13,8 @@ from t2f_lite.commands import train as train_command
 from t2f_lite.commands.main import COMMANDS, main
 from t2f_lite.perception import model as M
 from t2f_lite.training import recipes
-from t2f_lite.training.options import default_threads, peak_rss_mb
+from t2f_lite.cpu import default_threads
+from t2f_lite.training.options import peak_rss_mb
 
 
 @pytest.fixture(autouse=True)
@@ -137,7 +138,7 @@ def test_removed_options_are_refused(capsys):
 
 
 def test_threads_go_before_the_command(monkeypatch, capsys):
-    """`python -m t2f_lite --threads N <command>` sets T2F_THREADS (options.default_threads reads it);
+    """`python -m t2f_lite --threads N <command>` sets T2F_THREADS (cpu.default_threads reads it);
     anything but an integer >= 1 is refused with the usage."""
     assert main(["--threads", "1", "plan", "--list"]) == 0
     assert "Fold the towel in half twice" in capsys.readouterr().out
@@ -148,10 +149,8 @@ def test_threads_go_before_the_command(monkeypatch, capsys):
         assert "error: --threads takes an integer >= 1, before the command" in capsys.readouterr().err
     monkeypatch.setenv("T2F_THREADS", "3")
     assert default_threads() == 3
-    monkeypatch.delenv("T2F_THREADS")
-    assert default_threads() == 2
     monkeypatch.setenv("T2F_THREADS", "two")
-    with pytest.raises(ValueError, match="T2F_THREADS must be an integer >= 1, got 'two'"):
+    with pytest.raises(ValueError, match=r"T2F_THREADS \(python -m t2f_lite --threads N\) must be an integer >= 1, got 'two'"):
         default_threads()
     assert main(["--help"]) == 0 and "usage: python -m t2f_lite [--threads N] <command>" in capsys.readouterr().out
 

@@ -13,7 +13,8 @@ from t2f_lite.commands.common import first_paragraph
 from t2f_lite.experiments.ablate import CELLS, MIN_EPISODES, ablate, check_cells, markdown
 from t2f_lite.io import write_text
 from t2f_lite.training.demos import ensure_demos, load_demos
-from t2f_lite.training.options import check_run_options, default_threads
+from t2f_lite.cpu import default_threads
+from t2f_lite.training.options import check_run_options
 from t2f_lite.training.train import QUICK_DEMOS
 
 

@@ -1,7 +1,8 @@
 """`python -m t2f_lite bench NAME [options]`: run a benchmark of t2f_lite/bench/ and print its
 measured figures as one JSON line.
 
-    bench sim | dataset | robot | train  [--fast]
+    bench sim | dataset | robot  [--fast]
+    bench train   [--fast] [--busy N]   (N busy processes beside: idle and busy ms per step, their ratio)
     bench model   [--fast] [--device cpu|cuda|auto]
     bench demo    [--fast] [--seeds A-B | S,S,...] [--checkpoint full|benchmark|PATH]
     bench pixels  [--fast] [--checkpoint benchmark|full|PATH] [--n N] [--seed S] [--split test|open]
@@ -62,6 +63,9 @@ def bench_options(name: str, doc: str, argv: list[str]) -> dict:
         ap.add_argument("--split", default="test", choices=("test", "open"),
                         help="test: SI and UT test demonstrations; open: the open split's episodes, the "
                              "expert's pixels on the model's own state")
+    elif name == "train":
+        ap.add_argument("--busy", type=int, default=0,
+                        help="also measure with N single-threaded busy processes beside (default 0: idle only)")
     elif name == "asr":
         ap.add_argument("--voices", default=None, help="espeak-ng voices V,V,... (default: five; --fast: two)")
         ap.add_argument("--n", type=int, default=None, help="commands per list, known and open (default all; "

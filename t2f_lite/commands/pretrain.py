@@ -13,7 +13,7 @@ import time
 
 from t2f_lite.commands.common import first_paragraph
 from t2f_lite.training.demos import load_folders
-from t2f_lite.training.options import default_threads
+from t2f_lite.cpu import default_threads
 from t2f_lite.training.pretrain import run
 from t2f_lite.training.train import QUICK_DEMOS
 

@@ -38,7 +38,8 @@ from t2f_lite.perception.model import CHECKPOINTS, DEFAULT_CONFIG, FORMAT, check
 from t2f_lite.perception.peft import trainable_parameters
 from t2f_lite.training import pretrain
 from t2f_lite.training.demos import load_folders
-from t2f_lite.training.options import DEVICES, check_run_options, default_threads, peak_rss_mb, resolve_device
+from t2f_lite.cpu import default_threads
+from t2f_lite.training.options import DEVICES, check_run_options, peak_rss_mb, resolve_device
 from t2f_lite.training.train import QUICK_DEMOS, QUICK_STEPS, TUNE_KEYS, init_config, run
 
 

@@ -4,7 +4,6 @@ bar, the float32 denormal flush of the training loop (train.run, pretrain.run, a
 from __future__ import annotations
 
 import contextlib
-import os
 import resource
 import sys
 
@@ -70,10 +69,3 @@ def peak_rss_mb() -> float:
     return peak / (1024 * 1024) if sys.platform == "darwin" else peak / 1024
 
 
-def default_threads() -> int:
-    """The torch threads of a training command: T2F_THREADS (set by `python -m t2f_lite --threads N`),
-    else 2."""
-    text = os.environ.get("T2F_THREADS", "2")
-    if not text.isdigit() or int(text) < 1:
-        raise ValueError(f"T2F_THREADS must be an integer >= 1, got {text!r}")
-    return int(text)
