@@ -27,7 +27,7 @@ _MODULES = {
     # tasks, language, data, protocol (sections IV-B, III-E)
     "data.tasks": ("TASKS", "run_oracle"),
     "data.language": ("split_instruction", "instruction", "parse_instruction"),
-    "data.dataset": ("DemoDataset", "gaussian_heatmap"),
+    "data.dataset": ("gaussian_heatmap",),
     "data.protocol": ("evaluate",),
     # the perception module (section III-C)
     "perception.peft": ("DoRALinear", "LoRALinear", "IA3Linear", "inject_adapters", "trainable_parameters",

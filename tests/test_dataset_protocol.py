@@ -8,9 +8,9 @@ from t2f_lite.data import language as L
 from t2f_lite.data.dataset import (
     N_KEYPOINTS,
     TEST_SEED_BASE,
-    DemoDataset,
     gaussian_heatmap,
     generate,
+    load_index,
     load_shard,
     make_shard,
 )
@@ -29,6 +29,10 @@ def test_gaussian_heatmap():
     assert gaussian_heatmap((56.0, 56.0), size=112)[56, 58] == pytest.approx(np.exp(-0.5 * (2 / 2.5) ** 2), rel=1e-5)
     with pytest.raises(ValueError):
         gaussian_heatmap((np.nan, 1.0))
+    many = gaussian_heatmap(np.array([[100.0, 50.0], [3.0, 4.0]]))          # (B, 2) -> (B, H, W)
+    assert many.shape == (2, 224, 224) and np.array_equal(many[0], h)
+    with pytest.raises(ValueError, match=r"\(2,\) or \(B, 2\)"):
+        gaussian_heatmap(np.zeros((2, 3)))
 
 
 def test_generate_and_load(tmp_path):
@@ -36,32 +40,33 @@ def test_generate_and_load(tmp_path):
     index = json.loads((tmp_path / "index.json").read_text())
     assert index["n"] == 70 and len(index["shards"]) == 2
     assert not list(tmp_path.glob(".*"))  # no temporary files left
-    ds = DemoDataset(tmp_path)
-    item = ds[69]
-    assert item["rgb"].shape == (224, 224, 3) and item["heat_pick"].shape == (224, 224)
+    ds = load_demos(tmp_path)                           # what training reads (demos.load_folders)
+    assert ds["rgb"][69].shape == (224, 224, 3) and len(ds["rgb"]) == 70
     # pixels are consistent with K and the pose: unprojecting with the depth lands on the cloth
-    u, v = np.round(item["pick"]).astype(int)
-    assert item["depth"][v, u] < 1.0
+    u, v = np.round(ds["pick"][69]).astype(int)
+    assert ds["depth"][69][v, u] < 1.0
     # same seed, same data
     other = tmp_path / "again"
     generate(other, 70, seed=1, workers=2, progress=False)
-    again = DemoDataset(other)
-    assert np.array_equal(again[33]["rgb"], ds[33]["rgb"]) and again.demos == ds.demos
+    again = load_demos(other)
+    assert np.array_equal(again["rgb"][33], ds["rgb"][33]) and load_index(other)["demos"] == index["demos"]
     # demos.load_demos: the same records in memory, cut at max_n across a shard boundary
     mem = load_demos(tmp_path, max_n=66)
     assert mem["rgb"].shape == (66, 224, 224, 3) and mem["depth"].dtype == np.float32
     assert isinstance(mem["rgb"], PackedRows) and isinstance(mem["pick"], np.ndarray)
     assert len(mem["instruction"]) == len(mem["keypoints"]) == 66
+    first = load_shard(tmp_path, "shard_00000.npz")
     for i in (0, 63, 64, 65):
-        assert np.array_equal(mem["rgb"][i], ds[i]["rgb"]) and np.allclose(mem["pick"][i], ds[i]["pick"])
-        assert mem["instruction"][i] == ds.demos[i]["instruction"]
-    mem_all = load_demos(tmp_path)
+        assert np.array_equal(mem["rgb"][i], ds["rgb"][i]) and np.allclose(mem["pick"][i], ds["pick"][i])
+        assert mem["instruction"][i] == index["demos"][i]["instruction"]
+    assert np.array_equal(first["rgb"][63], mem["rgb"][63])
+    mem_all = ds
     assert len(mem_all["rgb"]) == 70 and mem_all["keypoints"].shape[1:] == (N_KEYPOINTS, 2)
     # keypoint pixels: every named keypoint of the garment, the pick part's one is the pick pixel
     from t2f_lite.sim.garments import keypoint_names
 
     for i in (0, 40, 69):
-        meta = ds.demos[i]
+        meta = index["demos"][i]
         names = keypoint_names(meta["garment"])
         assert np.allclose(mem_all["keypoints"][i, names.index(meta["pick_part"])], mem_all["pick"][i])
         assert np.all(np.isfinite(mem_all["keypoints"][i, :len(names)]))
@@ -85,12 +90,12 @@ def test_damaged_shard_is_named(tmp_path):
     shard = tmp_path / "shard_00000.npz"
     shard.write_bytes(shard.read_bytes()[:500])
     with pytest.raises(ValueError, match="damaged shard .*shard_00000.npz"):
-        DemoDataset(tmp_path)[0]
+        load_demos(tmp_path)
     (tmp_path / "index.json").write_text("{not json")
     with pytest.raises(ValueError, match="damaged index"):
-        DemoDataset(tmp_path)
+        load_demos(tmp_path)
     with pytest.raises(FileNotFoundError, match="python -m t2f_lite dataset"):
-        DemoDataset(tmp_path / "nothing")
+        load_demos(tmp_path / "nothing")
 
 
 def test_training_demos_hold_no_unseen_combination_or_wording():
@@ -214,7 +219,7 @@ def test_training_and_pretraining_refuse_test_splits(tmp_path):
     for cond in ("SI", "UI", "UT"):
         demos = demos_from_records(make_shard(cond, 0, 0, 2, size=64))
         with pytest.raises(ValueError, match=f"train split only.*{cond}"):
-            train.run(demos, tmp_path / "m.pt", steps=1, progress=False, threads=1)
+            train.run(demos, tmp_path / "m.pt", {"steps": 1}, progress=False)
         with pytest.raises(ValueError, match=f"train split only.*{cond}"):
             pretrain.run(demos, tmp_path / "s.pt", steps=1, progress=False, threads=1)
     with pytest.raises(ValueError, match="needs the demonstrations' split"):
@@ -240,13 +245,13 @@ def test_full_and_open_splits_are_the_full_checkpoints_only(tmp_path):
     for recs in (full, opened):
         demos = demos_from_records(recs)
         with pytest.raises(ValueError, match="the train split only.*unseen-task combinations.*train --full"):
-            train.run(demos, tmp_path / "m.pt", tiny, steps=1, progress=False, threads=1)
+            train.run(demos, tmp_path / "m.pt", {"steps": 1}, tiny, progress=False)
         check_train_split(demos, "training", ("train", "full", "open"))
-    model = train.run(demos_from_records(full + opened), tmp_path / "f.pt", tiny, steps=1, batch=4,
-                      progress=False, kind="full", threads=1)
+    model = train.run(demos_from_records(full + opened), tmp_path / "f.pt", {"steps": 1, "batch": 4, "kind": "full"},
+                      tiny, progress=False)
     assert model.meta["kind"] == "full"
     with pytest.raises(ValueError, match="kind must be one of"):
-        train.run(demos_from_records(full), tmp_path / "g.pt", tiny, steps=1, progress=False, kind="product", threads=1)
+        train.run(demos_from_records(full), tmp_path / "g.pt", {"steps": 1, "kind": "product"}, tiny, progress=False)
 
 
 def test_open_plans_fold_and_are_deterministic():
@@ -286,11 +291,11 @@ def test_paper_count_adds_the_expert_steps_and_the_open_split():
 
 
 def test_text_the_model_trains_on_holds_no_unseen_phrase():
-    """Phrase by phrase (not word by word): the instructions train.make_batch re-draws for training
+    """Phrase by phrase (not word by word): the instructions step.make_batch re-draws for training
     demonstrations (clean and DART) and the part captions of the grounding losses and pretraining
     contain no unseen part or garment phrasing and no unseen template's verb phrase, and each
     instruction parses back to a pick/place pair that is not an unseen task."""
-    from t2f_lite.training import train
+    from t2f_lite.training import step
 
     def phrase_in(phrase, text):
         a, b = L.words(phrase), L.words(text)
@@ -308,7 +313,7 @@ def test_text_the_model_trains_on_holds_no_unseen_phrase():
     rng = np.random.default_rng(0)
     for _ in range(20):
         idx = np.arange(len(demos["rgb"]))
-        for i, text in zip(idx, train.batch_instructions(demos, idx, rng)):
+        for i, text in zip(idx, step.batch_instructions(demos, idx, rng)):
             assert not any(phrase_in(p, text) for p in unseen), text
             pick, place = L.parse_instruction(text, demos["garment"][i])
             assert (pick, place) == (demos["pick_part"][i], demos["place_part"][i])

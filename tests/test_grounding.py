@@ -71,26 +71,22 @@ def test_decoder_ground_channel_must_match():
         CUNDecoder(16, 4, 64, 4, 4)(f, detail, torch.rand(2, 4, 4))
 
 
-def test_models_with_and_without_grounding(tmp_path):
+def test_the_model_always_has_grounding_maps(tmp_path):
+    """features() returns the fused tokens and the grounding maps; the model saves and loads."""
     tiny = {"encoder": dict(image_size=64, patch=16, dim=16, vision_layers=1, text_layers=1, heads=2,
                             mlp_ratio=2.0), "d_h": 4, "channels": 4}
     ids = tokenize_batch(["Grasp the top left corner of the towel and place it to the centre"],
                          L.build_vocab(), 32)
     x = torch.randn(1, 4, 64, 64)
-    for grounding in (True, False):
-        # no maps, no prior (DEFAULT_CONFIG's prior 4 needs them)
-        m = M.build_model({**tiny, "grounding": grounding, **({} if grounding else {"prior": 0.0})}).eval()
-        out = m.features(x, ids)
-        assert len(out) == (3 if grounding else 2)
-        if grounding:
-            assert set(out[2]) == {"pick", "place", "patches"} and out[2]["pick"].shape == (1, 4, 4)
-        M.save_model(m, tmp_path / "m.pt")
-        back = M.load_model(tmp_path / "m.pt")
-        assert back.grounding == grounding
-        with torch.no_grad():
-            assert torch.allclose(back(x, ids)[0], m(x, ids)[0])
-        if not grounding:
-            assert m(x, ids, return_grounding=True)[2] is None and m.pick_decoder.ground_channels == 0
+    m = M.build_model(tiny).eval()
+    out = m.features(x, ids)
+    assert len(out) == 3 and set(out[2]) == {"pick", "place", "patches"} and out[2]["pick"].shape == (1, 4, 4)
+    assert m.pick_decoder.ground_channels == 1
+    M.save_model(m, tmp_path / "m.pt")
+    back = M.load_model(tmp_path / "m.pt")
+    with torch.no_grad():
+        assert torch.allclose(back(x, ids)[0], m(x, ids)[0])
+        assert torch.equal(m(x, ids)[0], m.heads(x, m.features(x, ids))[0])      # forward = heads(features)
 
 
 def test_grounding_loss_is_lowest_on_the_pixels():
@@ -109,7 +105,7 @@ def test_grounding_loss_is_lowest_on_the_pixels():
 
 def test_grounding_prior_adds_weighted_log_map(tmp_path):
     """model.grounding_prior: logits + prior * log(upsampled G, floored); the same weights with
-    prior 0 and 2 differ by exactly that term; bad weights and a prior without maps are errors;
+    prior 0 and 2 differ by exactly that term; a bad weight is an error;
     the prior is saved with the checkpoint."""
     tiny = {"encoder": dict(image_size=64, patch=16, dim=16, vision_layers=1, text_layers=1, heads=2,
                             mlp_ratio=2.0), "d_h": 4, "channels": 4}
@@ -127,11 +123,8 @@ def test_grounding_prior_adds_weighted_log_map(tmp_path):
     assert torch.allclose(lp2 - lp0, 2.0 * up.clamp_min(M.PRIOR_FLOOR).log(), atol=1e-5)
     assert torch.allclose(M.grounding_prior(lq0, g["place"], 2.0), lq2, atol=1e-5)
     assert torch.isfinite(M.grounding_prior(lp0, torch.zeros_like(g["pick"]), 2.0)).all()   # floored
-    with pytest.raises(ValueError, match="needs the grounding maps"):
-        M.build_model({**tiny, "grounding": False, "prior": 1.0})
     with pytest.raises(ValueError, match="finite weight >= 0"):
         M.build_model({**tiny, "prior": -1.0})
-    assert M.build_model({**tiny, "grounding": False, "prior": 0.0}).prior == 0.0     # no maps: no prior
     m.prior = 2.0
     M.save_model(m, tmp_path / "m.pt")
     ck = torch.load(tmp_path / "m.pt", weights_only=True)
@@ -142,11 +135,11 @@ def test_grounding_prior_adds_weighted_log_map(tmp_path):
 
 
 def test_part_grounding_loss_scores_other_keypoints(tmp_path):
-    """losses.part_grounding_loss: finite, deterministic in the rng, trains the text adapters, and
-    lower when G sits on the drawn keypoints than elsewhere; train.run refuses more parts than the
-    smallest garment has besides its pick and place parts."""
+    """losses.part_grounding_loss on step.part_queries: finite, deterministic in the rng, trains the
+    text adapters, and lower when G sits on the drawn keypoints than elsewhere; train.run refuses
+    more parts than the smallest garment has besides its pick and place parts."""
     from t2f_lite.data.dataset import make_shard
-    from t2f_lite.training import train
+    from t2f_lite.training import step, train
 
     tiny = {"encoder": dict(image_size=64, patch=16, dim=16, vision_layers=1, text_layers=1, heads=2,
                             mlp_ratio=2.0), "d_h": 4, "channels": 4}
@@ -155,35 +148,30 @@ def test_part_grounding_loss_scores_other_keypoints(tmp_path):
     idx = np.arange(4)
     with torch.no_grad():
         patches = m.encoder.encode_image(torch.randn(4, 4, 64, 64))
-    a = losses.part_grounding_loss(m, patches, demos, idx, 2, np.random.default_rng(3))
-    b = losses.part_grounding_loss(m, patches, demos, idx, 2, np.random.default_rng(3))
-    assert torch.isfinite(a) and float(a.detach()) == float(b.detach())
+    ids, uv = step.part_queries(m, demos, idx, 2, np.random.default_rng(3))
+    ids_b, uv_b = step.part_queries(m, demos, idx, 2, np.random.default_rng(3))
+    assert ids.shape[0] == 8 and uv.shape == (8, 2) and torch.equal(ids, ids_b) and np.array_equal(uv, uv_b)
+    a = losses.part_grounding_loss(m, patches, ids, uv)
+    assert torch.isfinite(a)
     a.backward()
     grads = [p.grad for n, p in m.encoder.named_parameters() if p.requires_grad and "text" in n]
     assert grads and any(g is not None and float(g.abs().sum()) > 0 for g in grads)
     # the loss is the BCE against the drawn keypoints' patches: maps on them score lower
     from t2f_lite.perception.encoder import patch_targets
-    from t2f_lite.training.captions import extra_keypoints
 
-    _, uv = extra_keypoints(demos["garment"], demos["pick_part"], demos["place_part"], demos["keypoints"],
-                            2, np.random.default_rng(3))
-    on = patch_targets(torch.from_numpy(uv).transpose(0, 1).reshape(-1, 2), 4, 16).clamp(0.01, 0.99)
+    on = patch_targets(torch.from_numpy(uv), 4, 16).clamp(0.01, 0.99)
     orig = losses.grounding_map
     try:
         losses.grounding_map = lambda enc, f_o, pids, f_p=None: on.view(-1, 4, 4)
-        right = float(losses.part_grounding_loss(m, patches, demos, idx, 2, np.random.default_rng(3)))
+        right = float(losses.part_grounding_loss(m, patches, ids, uv))
         losses.grounding_map = lambda enc, f_o, pids, f_p=None: on.flip(0).view(-1, 4, 4)
-        wrong = float(losses.part_grounding_loss(m, patches, demos, idx, 2, np.random.default_rng(3)))
+        wrong = float(losses.part_grounding_loss(m, patches, ids, uv))
     finally:
         losses.grounding_map = orig
     assert right < wrong
-    with pytest.raises(ValueError, match="'grounding_parts' must be between 0 and"):
-        train.run(demos, tmp_path / "m.pt", {**tiny, "grounding_parts": 99}, steps=1, batch=2, progress=False,
-                  threads=1)
-    with pytest.raises(ValueError, match="'grounding_parts' must be between 0 and"):
-        train.run(demos, tmp_path / "m.pt", {**tiny, "grounding_parts": -1}, steps=1, batch=2, progress=False,
-                  threads=1)
+    for k in (99, -1):
+        with pytest.raises(ValueError, match="'grounding_parts' must be an integer between 0 and"):
+            train.run(demos, tmp_path / "m.pt", {"grounding_parts": k, "steps": 1, "batch": 2}, tiny, progress=False)
     assert not (tmp_path / "m.pt").exists()
-    model = train.run(demos, tmp_path / "k.pt", {**tiny, "grounding_parts": 3}, steps=1, batch=2, progress=False,
-                      threads=1)
-    assert model.config["grounding_parts"] == 3 and model.meta["steps"] == 1
+    model = train.run(demos, tmp_path / "k.pt", {"grounding_parts": 3, "steps": 1, "batch": 2}, tiny, progress=False)
+    assert model.meta["train_config"]["grounding_parts"] == 3 and model.meta["steps"] == 1

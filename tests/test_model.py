@@ -120,11 +120,12 @@ def test_tiny_training_is_deterministic_and_resumes(tmp_path, demos, monkeypatch
         return written
 
     monkeypatch.setattr(train, "save_model", keep_step_2)
-    a = train.run(demos, tmp_path / "a.pt", TINY, steps=4, batch=4, progress=False, save_every=2, threads=1)
+    run4 = {"steps": 4, "batch": 4, "save_every": 2}
+    a = train.run(demos, tmp_path / "a.pt", run4, TINY, progress=False)
     monkeypatch.setattr(train, "save_model", save)
-    b = train.run(demos, tmp_path / "b.pt", TINY, steps=4, batch=4, progress=False, save_every=2, threads=1)
+    b = train.run(demos, tmp_path / "b.pt", run4, TINY, progress=False)
     assert torch.load(tmp_path / "c.pt", weights_only=True)["train_state"]["step"] == 2
-    c = train.run(demos, tmp_path / "c.pt", TINY, steps=4, batch=4, progress=False, save_every=2, threads=1)  # resumed
+    c = train.run(demos, tmp_path / "c.pt", run4, TINY, progress=False)  # resumed
     sa, sb, sc = a.state_dict(), b.state_dict(), c.state_dict()
     for k in sa:
         assert torch.equal(sa[k], sb[k]), k
@@ -206,7 +207,7 @@ def test_ablation_pixel_table_and_markdown():
     lo, hi = wilson_interval(25, 50)              # five rows of 10 steps: the effective count is 50
     avg = f"50.0 [{lo:.1f}, {hi:.1f}] (n 50)"
     assert f"| II, III | DoRA (the quick recipe) | 4.40 | 10 | {avg} | {avg} | {avg} | 50.0 |" in text   # episodes 10
-    assert f"{ablate.QUICK_STEPS} steps, seed 2, 100 training demonstrations" in text
+    assert f"{train.TRAIN_DEFAULTS['steps']} steps, seed 2, 100 training demonstrations" in text
     assert "with 10 episodes per task" in text
     row = f"| DoRA (the quick recipe) | {px['SI']['pick_median_px']:.1f} | {px['SI']['place_median_px']:.1f} |"
     assert row in text
@@ -217,28 +218,28 @@ def test_ablation_pixel_table_and_markdown():
 
 
 def test_fine_tuning_starts_from_the_init_checkpoint(tmp_path, demos):
-    base = train.run(demos, tmp_path / "base.pt", TINY, steps=2, batch=4, progress=False, threads=1)
+    base = train.run(demos, tmp_path / "base.pt", {"steps": 2, "batch": 4}, TINY, progress=False)
     ck = torch.load(tmp_path / "base.pt", weights_only=True)
-    # the init checkpoint's architecture, this run's loss options
-    cfg = train.init_config(ck, {"prior": 2.0, "grounding_parts": 1, "peft": "dora"})
-    assert cfg["prior"] == 2.0 and cfg["grounding_parts"] == 1
+    # the init checkpoint's architecture, this run's shape-free options
+    cfg = train.init_config(ck, {"prior": 2.0, "mirror_detail": False, "peft": "dora"})
+    assert cfg["prior"] == 2.0 and cfg["mirror_detail"] is False
     assert cfg["encoder"] == base.config["encoder"] and cfg["fusion"] == base.config["fusion"]
     with pytest.raises(ValueError, match="fusion = 'cross'.*'transformer'"):
         train.init_config(ck, {"fusion": "transformer"})
     with pytest.raises(ValueError, match="not a t2f_lite perception checkpoint"):
         train.init_config({"format": "other"}, {})
     # zero learning rate: the fine-tuned weights are the init weights, not a fresh build
-    same = train.run(demos, tmp_path / "ft0.pt", cfg, steps=1, batch=4, lr=0.0, progress=False,
-                     init=ck["state_dict"], threads=1)
+    same = train.run(demos, tmp_path / "ft0.pt", {"steps": 1, "batch": 4, "lr": 0.0}, cfg, progress=False,
+                     init=ck["state_dict"])
     fresh = M.build_model(cfg).state_dict()
     sd = same.state_dict()
     assert all(torch.equal(sd[k], ck["state_dict"][k]) for k in sd)
     assert any(not torch.equal(sd[k], fresh[k]) for k in sd)
-    ft = train.run(demos, tmp_path / "ft.pt", cfg, steps=2, batch=4, progress=False, init=ck["state_dict"], threads=1)
+    ft = train.run(demos, tmp_path / "ft.pt", {"steps": 2, "batch": 4}, cfg, progress=False, init=ck["state_dict"])
     assert M.load_model(tmp_path / "ft.pt").prior == 2.0 and ft.meta["steps"] == 2
     bad = {k: v for k, v in ck["state_dict"].items() if "decoder" not in k}
     with pytest.raises(ValueError, match="init weights do not match"):
-        train.run(demos, tmp_path / "bad.pt", cfg, steps=1, batch=4, progress=False, init=bad, threads=1)
+        train.run(demos, tmp_path / "bad.pt", {"steps": 1, "batch": 4}, cfg, progress=False, init=bad)
 
 
 def test_train_cli_init_errors_are_clear(tmp_path, capsys):
@@ -261,24 +262,25 @@ def test_fine_tuning_takes_the_command_lines_options_and_prints_the_changes(tmp_
     run's (their defaults are DEFAULT_CONFIG's, the shipped configuration), CK's architecture is kept,
     and the options that differ from CK's are printed; the meta records the init file."""
     a = train_command.parser().parse_args([])
-    assert (a.steps, a.init, a.device, a.lr, a.seed) == (train.QUICK_STEPS, None, "cpu", 1e-3, 0)
-    cfg = {**TINY, "prior": 0.0, "grounding_parts": 0, "mirror_detail": False}
-    train.run(demos, tmp_path / "base.pt", cfg, steps=1, batch=4, progress=False, threads=1)
+    assert (a.steps, a.init, a.device, a.lr, a.seed) == (1300, None, "cpu", 2e-3, 0)
+    assert (a.steps, a.lr, a.seed) == tuple(train.TRAIN_DEFAULTS[k] for k in ("steps", "lr", "seed"))
+    cfg = {**TINY, "prior": 0.0, "mirror_detail": False}
+    train.run(demos, tmp_path / "base.pt", {"steps": 1, "batch": 4, "grounding_parts": 0}, cfg, progress=False)
     ck = torch.load(tmp_path / "base.pt", weights_only=True)
     run_cfg = {k: v for k, v in M.DEFAULT_CONFIG.items() if k != "encoder"}
     meta = {}
     new, backbone, init = train_command.start_from(str(tmp_path / "base.pt"), dict(run_cfg), meta)
-    assert (new["prior"], new["grounding_parts"], new["mirror_detail"]) == (4.0, 3, True)
+    assert (new["prior"], new["mirror_detail"]) == (4.0, True)
     assert new["encoder"] == ck["config"]["encoder"] and backbone is None
     assert init.keys() == ck["state_dict"].keys() and all(torch.equal(init[k], ck["state_dict"][k]) for k in init)
     out = capsys.readouterr().out
-    assert "changed options: grounding_parts 0 -> 3, prior 0.0 -> 4.0, mirror_detail False -> True" in out
+    assert "changed options: prior 0.0 -> 4.0, mirror_detail False -> True" in out
     assert meta["init"]["path"] == str(tmp_path / "base.pt") and len(meta["init"]["md5"]) == 32
-    same, _, _ = train_command.start_from(str(tmp_path / "base.pt"), {**run_cfg, "prior": 0.0, "grounding_parts": 0,
+    same, _, _ = train_command.start_from(str(tmp_path / "base.pt"), {**run_cfg, "prior": 0.0,
                                                                        "mirror_detail": False}, {})
     assert "changed options" not in capsys.readouterr().out and same["prior"] == 0.0
-    kept = train.init_config(ck, {"prior": 0.0, "grounding_parts": 0, "mirror_detail": False})
-    assert (kept["prior"], kept["grounding_parts"], kept["mirror_detail"]) == (0.0, 0, False)
+    kept = train.init_config(ck, {"prior": 0.0, "mirror_detail": False})
+    assert (kept["prior"], kept["mirror_detail"]) == (0.0, False)
 
 
 def test_start_without_init_is_the_shipped_frozen_encoder():
@@ -327,15 +329,21 @@ def test_training_options_are_checked_before_any_work(tmp_path, demos, capsys):
     for kwargs, match in (({"steps": 0}, "steps must be an integer >= 1"),
                           ({"steps": 1, "batch": 0}, "batch must be"),
                           ({"steps": 1, "save_every": 0}, "save-every must be"),
-                          ({"steps": 1, "threads": 0}, "threads must be"),
                           ({"steps": 1, "lr": float("nan")}, "lr must be"),
-                          ({"steps": 1, "seed": -2}, "seed must be")):
+                          ({"steps": 1, "seed": -2}, "seed must be"),
+                          ({"steps": None}, "steps must be an integer >= 1")):    # a step budget only
         with pytest.raises(ValueError, match=match):
-            train.run(demos, tmp_path / "m.pt", TINY, progress=False, **kwargs)
+            train.run(demos, tmp_path / "m.pt", kwargs, TINY, progress=False)
+        if kwargs["steps"] is not None:
+            with pytest.raises(ValueError, match=match):
+                pretrain.run(demos, tmp_path / "s.pt", progress=False, **kwargs)
+    with pytest.raises(ValueError, match="threads must be"):
+        pretrain.run(demos, tmp_path / "s.pt", progress=False, steps=1, threads=0)
+    for bad, match in (({"bogus": 1}, "unknown training settings bogus; allowed: steps, batch"),
+                       ({"kind": "product"}, "kind must be one of benchmark, full"),
+                       ({"device": "tpu"}, "device must be one of auto, cpu, cuda")):
         with pytest.raises(ValueError, match=match):
-            pretrain.run(demos, tmp_path / "s.pt", progress=False, **kwargs)
-    with pytest.raises(ValueError, match="steps must be an integer >= 1"):
-        train.run(demos, tmp_path / "m.pt", TINY, steps=None, progress=False, threads=1)      # a step budget only
+            train.run(demos, tmp_path / "m.pt", bad, TINY, progress=False)
     assert not (tmp_path / "m.pt").exists() and not (tmp_path / "s.pt").exists()
     assert main(["train", "--out", str(tmp_path), "--steps", "1"]) == 2
     assert "is a folder" in capsys.readouterr().out
@@ -371,44 +379,49 @@ def test_default_config_is_the_shipped_checkpoints_config(name):
     ck = torch.load(M.CHECKPOINTS[name], weights_only=True)
     config = {k: v for k, v in ck["config"].items() if k != "vocab"}
     assert config == M.DEFAULT_CONFIG
-    assert (M.DEFAULT_CONFIG["prior"], M.DEFAULT_CONFIG["grounding_parts"], M.DEFAULT_CONFIG["context"]) == (4.0, 3, 5)
-    assert M.DEFAULT_CONFIG["mirror_detail"] is True and M.DEFAULT_CONFIG["grounding"] is True
-    assert not {"gate", "occluders", "augment"} & set(ck["config"])
+    assert (M.DEFAULT_CONFIG["prior"], M.DEFAULT_CONFIG["context"]) == (4.0, 5)
+    assert M.DEFAULT_CONFIG["mirror_detail"] is True
+    # the architecture only: no training setting (loss weights, relabelling) in a checkpoint's config
+    assert not {"gate", "occluders", "augment", "grounding", "grounding_loss", "grounding_parts",
+                "relabel"} & set(ck["config"])
+    assert ck["meta"]["train_config"]["grounding_parts"] == train.TRAIN_DEFAULTS["grounding_parts"]
     assert M.build_model().config["encoder"] == ck["config"]["encoder"]
 
 
 def test_shipped_checkpoints_predict_as_recorded():
-    """Both shipped checkpoints give, bit for bit, the predictions recorded in
-    tests/data/shipped_predictions.json (one torch thread; six training observations of seed 7):
-    the pick / place pixels and the SHA-256 of each heatmap's bytes."""
-    import hashlib
+    """Both shipped checkpoints give the predictions recorded in tests/data/shipped_predictions.json
+    (one torch thread; six training observations of seed 7): the pick / place pixels and, per
+    heatmap, its sum, its peak and 64 values on an 8 x 8 grid of pixels.
+
+    On one machine a re-saved checkpoint predicts bit for bit as before (checked when the
+    checkpoints were re-saved with architecture-only configs). Across CPUs the float kernels round
+    differently, and a refined peak between two near-equal pixels can move by half a pixel (0.55 px
+    measured between two machines of this project), so the record is held to 1 px and the heatmaps
+    to 1e-3: a change of the model's code or weights moves them far more."""
     import json
 
     want = json.loads((Path(__file__).parent / "data" / "shipped_predictions.json").read_text())
+    grid = np.linspace(8, 215, 8).astype(int)
     threads = torch.get_num_threads()
     torch.set_num_threads(1)
     try:
         recs = make_shard("train", 7, 0, 6)
-        got = {}
-        for name in ("benchmark", "full"):
-            m = M.load_model(name)
-            rows = []
-            for r in recs:
-                p = M.predict(m, r["rgb"], r["depth"], r["instruction"])
-                rows.append({"instruction": r["instruction"], "pick": p["pick"], "place": p["place"],
-                             "heat_pick_sha256": hashlib.sha256(p["heat_pick"].tobytes()).hexdigest(),
-                             "heat_place_sha256": hashlib.sha256(p["heat_place"].tobytes()).hexdigest()})
-            got[name] = rows
+        got = {name: [M.predict(M.load_model(name), r["rgb"], r["depth"], r["instruction"]) for r in recs]
+               for name in ("benchmark", "full")}
     finally:
         torch.set_num_threads(threads)
     assert set(want) == {"benchmark", "full"} and all(len(want[k]) == 6 for k in want)
     for name in want:
-        for g, w in zip(got[name], want[name]):
-            assert g["instruction"] == w["instruction"]
-            assert list(g["pick"]) == w["pick"] and list(g["place"]) == w["place"], (name, g["instruction"])
-            assert g["heat_pick_sha256"] == w["heat_pick_sha256"], (name, g["instruction"])
-            assert g["heat_place_sha256"] == w["heat_place_sha256"], (name, g["instruction"])
-    assert got["benchmark"] != got["full"]                  # two different models
+        for r, g, w in zip(recs, got[name], want[name]):
+            assert r["instruction"] == w["instruction"]
+            assert np.abs(np.subtract(g["pick"], w["pick"])).max() < 1.0, (name, w["instruction"])
+            assert np.abs(np.subtract(g["place"], w["place"])).max() < 1.0, (name, w["instruction"])
+            for key in ("heat_pick", "heat_place"):
+                h = g[key].astype(np.float64)
+                assert h.sum() == pytest.approx(w[key]["sum"], rel=1e-3), (name, key)
+                assert h.max() == pytest.approx(w[key]["max"], abs=1e-3), (name, key)
+                assert np.abs(h[np.ix_(grid, grid)].ravel() - w[key]["samples"]).max() < 1e-3, (name, key)
+    assert want["benchmark"] != want["full"]                # two different models
 
 
 def test_load_model_refuses_incomplete_or_unknown_configs(tmp_path):
@@ -417,16 +430,16 @@ def test_load_model_refuses_incomplete_or_unknown_configs(tmp_path):
     M.save_model(M.build_model(TINY), tmp_path / "m.pt")
     ck = torch.load(tmp_path / "m.pt", weights_only=True)
     assert M.load_model(tmp_path / "m.pt").config == ck["config"]
-    for key in ("prior", "mirror_detail", "grounding", "encoder"):
+    for key in ("prior", "mirror_detail", "encoder"):
         broken = {**ck, "config": {k: v for k, v in ck["config"].items() if k != key}}
         torch.save(broken, tmp_path / "missing.pt")
-        with pytest.raises(ValueError, match=rf"incomplete config: no {key} \(a checkpoint needs every key of "
-                                             r"DEFAULT_CONFIG: encoder, peft"):
+        with pytest.raises(ValueError, match=rf"incomplete config: no {key} \(a checkpoint needs the "
+                                             r"architecture, every key of DEFAULT_CONFIG: encoder, peft"):
             M.load_model(tmp_path / "missing.pt")
-    for key in ("gate", "occluders", "augment", "bogus"):
+    for key in ("gate", "grounding_parts", "relabel", "bogus"):
         torch.save({**ck, "config": {**ck["config"], key: 0.0}}, tmp_path / "unknown.pt")
-        with pytest.raises(ValueError, match=rf"config keys this version does not know: {key} \(allowed: encoder, "
-                                             r".*, vocab\)"):
+        with pytest.raises(ValueError, match=rf"config keys that are not architecture: {key} \(allowed: encoder, "
+                                             r".*, vocab; training settings"):
             M.load_model(tmp_path / "unknown.pt")
     no_vocab = {**ck, "config": {k: v for k, v in ck["config"].items() if k != "vocab"}}
     torch.save(no_vocab, tmp_path / "novocab.pt")

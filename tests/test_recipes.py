@@ -47,14 +47,14 @@ def test_recipe_commands_are_t2f_lite_command_lines(name):
 
 def test_quick_recipe_is_dataset_train_evaluate():
     """quick: 3,000 fresh demonstrations, `train` with its defaults (the shipped frozen encoder,
-    train.QUICK_STEPS steps), an evaluation written to JSON."""
-    from t2f_lite.training.train import QUICK_DEMOS, QUICK_STEPS
+    train.TRAIN_DEFAULTS), an evaluation written to JSON."""
+    from t2f_lite.training.train import QUICK_DEMOS, TRAIN_DEFAULTS
 
     lines = recipes.recipe_commands("quick", "q")
     assert [recipes.command_name(shlex.split(c)) for c in lines] == ["dataset", "train", "evaluate"]
     assert f"--n {QUICK_DEMOS}" in lines[0] and "--out q/train3k" in lines[0]
     train = train_command.parser().parse_args(shlex.split(lines[1])[4:])
-    assert train.data == ["q/train3k"] and train.init is None and train.steps == QUICK_STEPS
+    assert train.data == ["q/train3k"] and train.init is None and train.steps == TRAIN_DEFAULTS["steps"]
     assert "--checkpoint q/quick.pt" in lines[2] and "--out q/quick_eval.json" in lines[2]
     assert recipes.command_name(shlex.split("python -m t2f_lite --threads 1 train --steps 2")) == "train"
     with pytest.raises(ValueError, match="unknown recipe 'slow'; allowed: quick, benchmark, full"):
@@ -197,12 +197,19 @@ def test_device_cuda_without_cuda_is_a_clear_error(argv, capsys, tmp_path, monke
     assert "no CUDA device" in capsys.readouterr().err
 
 
-def test_quick_recipe_trains_with_train_defaults_but_its_learning_rate():
-    """The quick recipe's train line: the shipped configuration (no --set), QUICK_STEPS (no --steps),
-    the data it made, and QUICK_LR, which ablate uses for every cell too."""
+def test_the_quick_recipes_train_line_is_train_with_no_option():
+    """The quick recipe's train line is `train` with its defaults (TRAIN_DEFAULTS: no --set, --steps,
+    --lr, --seed or --init), on the data it made; every other recipe's train line writes out each
+    value that differs from the defaults (the learning rate included)."""
     from t2f_lite.training.recipes import recipe_commands
-    from t2f_lite.training.train import QUICK_LR
+    from t2f_lite.training.train import TRAIN_DEFAULTS
 
     line = shlex.split(next(c for c in recipe_commands("quick", "Q") if " train " in c))
-    assert "--set" not in line and "--steps" not in line and "--init" not in line
-    assert float(line[line.index("--lr") + 1]) == QUICK_LR and line[line.index("--data") + 1] == "Q/train3k"
+    assert not {"--set", "--steps", "--lr", "--seed", "--init"} & set(line) and line[line.index("--data") + 1] == "Q/train3k"
+    for name in ("benchmark", "full"):
+        for c in recipe_commands(name):
+            if " train " in c:
+                argv = shlex.split(c)
+                a = train_command.parser().parse_args(argv[argv.index("train") + 1:])
+                assert "--lr" in argv and "--steps" in argv and a.lr != TRAIN_DEFAULTS["lr"], c
+

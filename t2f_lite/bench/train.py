@@ -5,10 +5,11 @@ The shipped architecture (model.DEFAULT_CONFIG, the quick recipe's model: fresh 
 fusion and decoders on the shipped frozen encoder), batch 16 of 224-px training demonstrations made
 here, the step of train.run (training/step.py) cut into its parts and timed with time.perf_counter
 (median ms over the timed steps, after two warm-up steps):
-- data: make_batch (unpacking the images, instructions, word dropout, Gaussian targets);
-- encoder: model.features (the image and text towers with their DoRA adapters, the fusion of eqs.
-  2-8, the grounding maps);
-- decoders: the detail stem, both CUN decoders and the grounding prior (eqs. 9-12);
+- data: step.make_batch (unpacking the images, instructions, word dropout, Gaussian targets, the
+  part captions);
+- encoder (step.step_loss to its first mark): model.features (the image and text towers with their
+  DoRA adapters, the fusion of eqs. 2-8, the grounding maps);
+- decoders: model.heads (the detail stem, both CUN decoders and the grounding prior, eqs. 9-12);
 - losses: eq. 14 and the grounding losses;
 - backward: loss.backward();
 - optimiser: Adam's step.
@@ -29,13 +30,13 @@ import time
 import numpy as np
 import torch
 
-from t2f_lite.data.dataset import make_shard
-from t2f_lite.perception.model import build_model, frozen_backbone, grounding_prior
-from t2f_lite.training.demos import demos_from_records
-from t2f_lite.training.losses import grounding_loss, heatmap_loss, part_grounding_loss
 from t2f_lite.cpu import default_threads, thread_policy
+from t2f_lite.data.dataset import make_shard
+from t2f_lite.perception.model import build_model, frozen_backbone
+from t2f_lite.training.demos import demos_from_records
 from t2f_lite.training.options import flushed_denormals
-from t2f_lite.training.train import make_batch
+from t2f_lite.training.step import make_batch, step_loss
+from t2f_lite.training.train import TRAIN_DEFAULTS, step_config
 
 PARTS = ("data", "encoder", "decoders", "losses", "backward", "optimiser")
 BUSY_LIMIT_S = 900          # a busy process ends by itself after this, whatever happens to the bench
@@ -92,25 +93,17 @@ def _measure(threads: int, demos: dict, fast: bool) -> dict:
     """The timed steps of a fresh model (the same seeds each call, so idle and busy do the same work)."""
     enc_cfg, backbone = frozen_backbone()
     model = build_model({"encoder": enc_cfg}, backbone, seed=0).train()
-    opt = torch.optim.Adam([p for p in model.parameters() if p.requires_grad], lr=1e-3)
-    k = model.config["grounding_parts"]
+    opt = torch.optim.Adam([p for p in model.parameters() if p.requires_grad], lr=TRAIN_DEFAULTS["lr"])
+    sc = step_config(TRAIN_DEFAULTS)
     times: dict = {p: [] for p in PARTS}
     steps = 4 if fast else 20
     for step in range(steps + 2):
         rng = np.random.default_rng([0, step, 2])
-        idx = np.sort(rng.choice(len(demos["rgb"]), size=16, replace=False))
+        idx = np.sort(rng.choice(len(demos["rgb"]), size=TRAIN_DEFAULTS["batch"], replace=False))
         t = [time.perf_counter()]
-        x, ids, gp, gq, pick, place = make_batch(model, demos, idx, rng)
+        batch = make_batch(model, demos, idx, rng, sc)
         t.append(time.perf_counter())
-        fused_pick, fused_place, ground = model.features(x, ids)
-        t.append(time.perf_counter())
-        detail = model.detail(x)
-        lp = grounding_prior(model.pick_decoder(fused_pick, detail, ground["pick"]), ground["pick"], model.prior)
-        lq = grounding_prior(model.place_decoder(fused_place, detail, ground["place"]), ground["place"], model.prior)
-        t.append(time.perf_counter())
-        loss = heatmap_loss(lp, lq, gp, gq) + grounding_loss(model, ground, pick, place) \
-            + part_grounding_loss(model, ground["patches"], demos, idx, k, rng)
-        t.append(time.perf_counter())
+        loss, _ = step_loss(model, batch, sc, mark=lambda name: t.append(time.perf_counter()))
         opt.zero_grad(set_to_none=True)
         loss.backward()
         t.append(time.perf_counter())
@@ -119,7 +112,7 @@ def _measure(threads: int, demos: dict, fast: bool) -> dict:
         if step >= 2:
             for p, a, b in zip(PARTS, t[:-1], t[1:]):
                 times[p].append(b - a)
-    out = {"threads": threads, "batch": 16, "steps": steps}
+    out = {"threads": threads, "batch": TRAIN_DEFAULTS["batch"], "steps": steps}
     out.update({f"{p}_ms": round(1000 * float(np.median(v)), 1) for p, v in times.items()})
     step_ms = 1000 * float(np.median(np.sum([times[p] for p in PARTS], axis=0)))
     out.update(step_ms=round(step_ms, 1), steps_per_s=round(1000 / step_ms, 2))

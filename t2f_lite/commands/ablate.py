@@ -9,11 +9,13 @@ from __future__ import annotations
 
 import argparse
 
+import torch
+
 from t2f_lite.commands.common import first_paragraph
+from t2f_lite.cpu import default_threads
 from t2f_lite.experiments.ablate import CELLS, MIN_EPISODES, ablate, check_cells, markdown
 from t2f_lite.io import write_text
 from t2f_lite.training.demos import ensure_demos, load_demos
-from t2f_lite.cpu import default_threads
 from t2f_lite.training.options import check_run_options
 from t2f_lite.training.train import QUICK_DEMOS
 
@@ -32,6 +34,7 @@ def main(argv: list[str]) -> int:
     check_cells(a.cells, a.episodes)                        # before any data or training
     check_run_options(threads=default_threads(), seed=a.seed)
     demos = load_demos(ensure_demos(a.data, QUICK_DEMOS, a.seed))
+    torch.set_num_threads(default_threads())
     results = ablate(demos, a.episodes, a.seed, a.workdir, a.cells, default_threads(), a.softmax_backbone)
     text = markdown(results, a.episodes, a.seed, len(demos["rgb"]))
     write_text(a.out, text)

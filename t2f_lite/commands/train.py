@@ -1,9 +1,11 @@
 """`python -m t2f_lite train`: train the perception module (training/train.py, paper section III-E).
 
-With no option it trains the shipped architecture (model.DEFAULT_CONFIG: DoRA on the frozen
-SigLIP-lite, cross-attention fusion, the CUN decoders with grounding maps, the grounding prior 4,
-the part grounding loss 3, the mirror-blind detail stem) from the shipped frozen encoder, on the
-quick recipe's data and budget (`python -m t2f_lite recipe quick` is the whole recipe).
+With no option it is the quick recipe's train step (`python -m t2f_lite recipe quick` is the whole
+recipe): the shipped architecture (model.DEFAULT_CONFIG: DoRA on the frozen SigLIP-lite,
+cross-attention fusion, the CUN decoders with grounding maps, the grounding prior 4, the mirror-blind
+detail stem) from the shipped frozen encoder, trained as train.TRAIN_DEFAULTS says (1,300 steps at a
+peak learning rate of 2e-3, the part grounding loss on 3 keypoints per image) on the quick recipe's
+data.
 
 - Data: --data folders of `python -m t2f_lite dataset` (joined without a copy: training/demos.py),
   or one generated into runs/demos_train_<n>_0 when none is given.
@@ -12,18 +14,19 @@ quick recipe's data and budget (`python -m t2f_lite recipe quick` is the whole r
   its weights are fine-tuned, with a fresh optimizer); without it, the shipped frozen encoder
   (model.frozen_backbone) with fresh adapters, fusion and decoders. The checkpoint written records
   the init file's path, md5 and meta ("init").
-- Configuration: model.DEFAULT_CONFIG, changed by --set KEY=VALUE (e.g. `--set prior=0
-  mirror_detail=false`, `--set peft=lora`). A fine-tuning run keeps the init checkpoint's
-  architecture; the keys that change no parameter's shape (train.TUNE_KEYS: the losses, the prior,
-  the mirror-blind stem, relabelled queries) take their defaults unless set, as in any run, and
-  the changes from the init checkpoint are printed.
+- Configuration: --set KEY=VALUE changes a key of the model's configuration (model.DEFAULT_CONFIG,
+  e.g. `--set prior=0 mirror_detail=false`, `--set peft=lora`) or the training setting
+  grounding_parts (train.TRAIN_DEFAULTS; --steps, --lr, --seed, --full and --device are the others).
+  A fine-tuning run keeps the init checkpoint's architecture; the keys that change no parameter's
+  shape (train.TUNE_KEYS: the prior, the mirror-blind stem) take their defaults unless set, as in
+  any run, and the changes from the init checkpoint are printed.
 - Kind: the benchmark kind by default (only demonstrations of the train split: no unseen-task
   combination, no unseen wording); --full trains the full kind, which may read the full and open
   splits too. The kind is in the checkpoint's meta.
 - Checkpoint: --out, written every 200 steps and at the end; the same command resumes it. The run
   prints its peak resident memory.
-Threads: `python -m t2f_lite --threads N train ...` (default 2; 1 is faster when another job
-shares the machine).
+Threads: `python -m t2f_lite --threads N train ...` (default: the cores this process may use, at
+most 2; cpu.py).
 """
 from __future__ import annotations
 
@@ -32,6 +35,8 @@ import hashlib
 import time
 from pathlib import Path
 
+import torch
+
 from t2f_lite.commands.common import first_paragraph
 from t2f_lite.io import load_torch
 from t2f_lite.perception.model import CHECKPOINTS, DEFAULT_CONFIG, FORMAT, checkpoint_path, frozen_backbone
@@ -39,8 +44,8 @@ from t2f_lite.perception.peft import trainable_parameters
 from t2f_lite.training import pretrain
 from t2f_lite.training.demos import load_folders
 from t2f_lite.cpu import default_threads
-from t2f_lite.training.options import DEVICES, check_run_options, peak_rss_mb, resolve_device
-from t2f_lite.training.train import QUICK_DEMOS, QUICK_STEPS, TUNE_KEYS, init_config, run
+from t2f_lite.training.options import DEVICES, check_run_options, peak_rss_mb
+from t2f_lite.training.train import QUICK_DEMOS, TRAIN_DEFAULTS, TUNE_KEYS, check_train_config, init_config, run
 
 
 def parser() -> argparse.ArgumentParser:
@@ -52,13 +57,14 @@ def parser() -> argparse.ArgumentParser:
     ap.add_argument("--init", default=None,
                     help="start from a pretrained SigLIP-lite file (fresh adapters and decoders) or a perception "
                          "checkpoint to fine-tune (benchmark, full or a path); default: the shipped frozen encoder")
-    ap.add_argument("--steps", type=int, default=QUICK_STEPS, help="training steps of batch 16 (default %(default)s)")
-    ap.add_argument("--lr", type=float, default=1e-3, help="Adam's peak learning rate (default %(default)s)")
-    ap.add_argument("--seed", type=int, default=0, help="seed of the initialisation and the batches")
+    ap.add_argument("--steps", type=int, default=TRAIN_DEFAULTS["steps"],
+                    help="training steps of batch 16 (default %(default)s)")
+    ap.add_argument("--lr", type=float, default=TRAIN_DEFAULTS["lr"], help="Adam's peak learning rate (default %(default)s)")
+    ap.add_argument("--seed", type=int, default=TRAIN_DEFAULTS["seed"], help="seed of the initialisation and the batches")
     ap.add_argument("--set", nargs="+", default=[], metavar="KEY=VALUE",
-                    help="change the model's configuration (model.DEFAULT_CONFIG), e.g. prior=0 grounding_parts=0 "
-                         "mirror_detail=false relabel=0.5 (with --init only keys that change no parameter's shape: "
-                         + ", ".join(TUNE_KEYS) + ")")
+                    help="change the model's configuration (model.DEFAULT_CONFIG) or grounding_parts, e.g. prior=0 "
+                         "grounding_parts=0 mirror_detail=false (with --init only keys that change no parameter's "
+                         "shape: " + ", ".join(TUNE_KEYS) + ")")
     ap.add_argument("--full", action="store_true",
                     help="train the full kind: the full and open splits are allowed (default: the benchmark "
                          "kind, train split only)")
@@ -68,17 +74,21 @@ def parser() -> argparse.ArgumentParser:
     return ap
 
 
+SETTABLE_TRAINING = ("grounding_parts",)      # training settings --set takes (the others have flags)
+
+
 def parse_settings(items: list[str]) -> dict:
-    """`--set KEY=VALUE ...` -> {key: value}: keys of model.DEFAULT_CONFIG but "encoder", each value
-    parsed as the default's type (true / false for flags). A ValueError names what was wrong and
-    what is allowed."""
-    keys = [k for k in DEFAULT_CONFIG if k != "encoder"]
+    """`--set KEY=VALUE ...` -> {key: value}: keys of model.DEFAULT_CONFIG but "encoder", or
+    SETTABLE_TRAINING; each value parsed as the default's type (true / false for flags). A
+    ValueError names what was wrong and what is allowed."""
+    defaults = {**{k: v for k, v in DEFAULT_CONFIG.items() if k != "encoder"},
+                **{k: TRAIN_DEFAULTS[k] for k in SETTABLE_TRAINING}}
     out: dict = {}
     for item in items:
         key, sep, text = item.partition("=")
-        if not sep or key not in keys:
-            raise ValueError(f"--set {item!r}: give KEY=VALUE with KEY one of {', '.join(keys)}")
-        default = DEFAULT_CONFIG[key]
+        if not sep or key not in defaults:
+            raise ValueError(f"--set {item!r}: give KEY=VALUE with KEY one of {', '.join(defaults)}")
+        default = defaults[key]
         try:
             if isinstance(default, bool):
                 if text.lower() not in ("true", "false", "1", "0", "on", "off"):
@@ -128,21 +138,30 @@ def main(argv: list[str]) -> int:
         print(f"error: --out {a.out} is a folder; give the checkpoint's file name, "
               f"e.g. {Path(a.out) / 'perception.pt'}")
         return 2
-    check_run_options(steps=a.steps, lr=a.lr, threads=default_threads(), seed=a.seed)
-    resolve_device(a.device)                                   # a clear error before any work
+    threads = default_threads()
+    check_run_options(threads=threads)
     settings = parse_settings(a.set)
-    config = {**{k: v for k, v in DEFAULT_CONFIG.items() if k != "encoder"}, **settings}
+    training = {"steps": a.steps, "lr": a.lr, "seed": a.seed, "kind": "full" if a.full else "benchmark",
+                "device": a.device, **{k: v for k, v in settings.items() if k in SETTABLE_TRAINING}}
+    check_train_config(training)                               # a clear error before any work
+    model_settings = {k: v for k, v in settings.items() if k not in SETTABLE_TRAINING}
+    config = {**{k: v for k, v in DEFAULT_CONFIG.items() if k != "encoder"}, **model_settings}
     meta = {"command": "python -m t2f_lite train " + " ".join(argv)}
-    config, backbone, init = start_from(a.init, config, meta, tuple(settings))   # before the data load
+    config, backbone, init = start_from(a.init, config, meta, tuple(model_settings))   # before the data load
     t_start = time.perf_counter()
     demos, roots = load_folders(a.data, QUICK_DEMOS, 0)
     print(f"loaded {len(demos['rgb'])} demonstrations from {', '.join(map(str, roots))} in "
           f"{time.perf_counter() - t_start:.1f} s")
+    check_train_config(training, demos)
     meta["data"] = [Path(r).name for r in roots]
-    model = run(demos, a.out, config, backbone, a.steps, a.seed, lr=a.lr, threads=default_threads(), meta=meta,
-                init=init, kind="full" if a.full else "benchmark", device=a.device)
+    torch.set_num_threads(threads)
+    model = run(demos, a.out, training, config, backbone, init, meta)
     t, n = trainable_parameters(model)
     print(f"trained {model.meta['steps']} steps in {model.meta['elapsed_s']:.0f} s; trainable "
           f"{t} / {n} parameters ({100 * t / n:.2f} %) -> {a.out}")
+    curve = model.meta["curve"]
+    if curve["heldout"]:
+        print(f"held-out loss {curve['heldout'][-1][1]:.5f} ({model.meta['n_heldout']} demonstrations); "
+              f"eq. 14's floor {curve['floor']:.5f}")
     print(f"peak resident memory: {peak_rss_mb():.0f} MB")
     return 0

@@ -10,5 +10,5 @@ Files:
 Entry points:
     TASKS, run_oracle(task, cloth, seed) -> states, language.instruction(pick, place, garment),
     split_instruction(text), dataset.generate(out_dir, n) (or `python -m t2f_lite dataset`),
-    DemoDataset(root), evaluate(policy, episodes) (or `python -m t2f_lite evaluate`)
+    dataset.gaussian_heatmap(uv, size), evaluate(policy, episodes) (or `python -m t2f_lite evaluate`)
 """

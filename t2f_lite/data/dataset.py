@@ -1,8 +1,10 @@
 """Expert demonstrations D = {zeta_i}, zeta_i = {(o_t, l_t, a_t)} (paper section III-E, eq. 13).
 
 Every demonstration is one sub-task of one expert episode: the RGB-D observation before the step,
-the instruction, the pick and place pixels, and (built on the fly) the Gaussian ground-truth heatmaps
-Q^gt_pick and Q^gt_place (sigma 5 px at 224 px, peak 1, as in BiFold's ground-truth heatmaps).
+the instruction, the pick and place pixels. The Gaussian ground-truth heatmaps Q^gt_pick and
+Q^gt_place (sigma 5 px at 224 px, peak 1, as in BiFold's ground-truth heatmaps) are made by
+gaussian_heatmap when training draws a batch (training/step.make_batch); training reads a folder
+with training/demos.load_folders (images packed in memory, demos.PackedRows).
 
 Splits (section IV-B):
 - train: the benchmark checkpoint's data: seen wording, every plan and mirror variant of tasks.py,
@@ -24,8 +26,8 @@ On disk (a folder):
   place (K, 2) float32 pixels (u, v), keypoints (K, N_KEYPOINTS, 2) float32: the pixel of every
   named keypoint of the garment in garments.keypoint_names order (the pretraining captions of
   pretrain.py name them), targets (K, N_KEYPOINTS, 2) float32 and covered (K, N_KEYPOINTS) bool:
-  every keypoint's place pixel and whether a fold covers it (keypoint_targets; the relabelled
-  queries of train.py); written compressed, to a temp name, then renamed;
+  every keypoint's place pixel and whether a fold covers it (keypoint_targets: the labels of a
+  query about any pair of the parts in sight; no shipped recipe trains on them); written compressed, to a temp name, then renamed;
 - index.json: {"format": "t2f_lite-demos-1", "image_size", "n", "shards": [{"file", "n"}],
   "demos": [{"shard", "row", "task", "garment", "step", "condition", "instruction", "pick_part",
   "place_part", "seed"}]}, written last (atomically), so a folder with an index is complete.
@@ -57,11 +59,17 @@ N_KEYPOINTS = max(len(keypoint_names(k)) for k in GARMENT_KINDS)
 
 
 def gaussian_heatmap(uv: np.ndarray, size: int = IMAGE_SIZE, sigma_px: float | None = None) -> np.ndarray:
-    """Ground-truth heatmap (H, W) float32: a Gaussian at pixel uv = (u, v), peak 1.
+    """The ground truth of eq. 14 (the one function that makes it: training's targets come from here):
+    a Gaussian of peak 1 at pixel uv = (u, v) -> (H, W) float32, or at each row of uv (B, 2) ->
+    (B, H, W) float32.
 
     sigma defaults to 5 px at 224 px, scaled with the image size.
     """
-    uv = np.asarray(uv, dtype=np.float64).reshape(2)
+    uv = np.asarray(uv, dtype=np.float64)
+    one = uv.shape == (2,)
+    if not (one or (uv.ndim == 2 and uv.shape[1] == 2)):
+        raise ValueError(f"heatmap centres must be (2,) or (B, 2) pixels (u, v), got shape {uv.shape}")
+    uv = uv.reshape(-1, 2)
     if not np.all(np.isfinite(uv)):
         raise ValueError(f"heatmap centre must be finite, got {uv.tolist()}")
     if not isinstance(size, (int, np.integer)) or isinstance(size, bool) or size < 1:
@@ -70,9 +78,10 @@ def gaussian_heatmap(uv: np.ndarray, size: int = IMAGE_SIZE, sigma_px: float | N
     if not (np.isfinite(s) and s > 0):
         raise ValueError(f"heatmap sigma must be a finite number of pixels > 0, got {sigma_px!r}")
     x = np.arange(size, dtype=np.float64)
-    gx = np.exp(-0.5 * ((x - uv[0]) / s) ** 2)
-    gy = np.exp(-0.5 * ((x - uv[1]) / s) ** 2)
-    return np.outer(gy, gx).astype(np.float32)
+    gx = np.exp(-0.5 * ((x[None] - uv[:, 0:1]) / s) ** 2)                     # (B, W)
+    gy = np.exp(-0.5 * ((x[None] - uv[:, 1:2]) / s) ** 2)                     # (B, H)
+    out = (gy[:, :, None] * gx[:, None, :]).astype(np.float32)
+    return out[0] if one else out
 
 
 def surface_pixel(xy: np.ndarray, depth: np.ndarray) -> np.ndarray:
@@ -186,8 +195,7 @@ def keypoint_targets(cloth, depth: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     garment's own): the place pixel of "place it to the <part>" (N_KEYPOINTS, 2) float32, the
     surface the camera sees above the part's table point (surface_pixel), and whether the part is
     covered by a fold (N_KEYPOINTS,) bool (cloth.is_covered: it cannot be grasped). With the
-    keypoints array they give any pair of named parts its expert pixels on this state: the
-    relabelled queries of train.py."""
+    keypoints array they give any pair of named parts its expert pixels on this state."""
     names = keypoint_names(cloth.kind)
     targets = np.full((N_KEYPOINTS, 2), np.nan, np.float32)
     covered = np.zeros(N_KEYPOINTS, bool)
@@ -350,53 +358,5 @@ def load_shard(root: str | os.PathLike, name: str) -> dict:
         raise FileNotFoundError(f"shard {path} is missing") from None
     except (zipfile.BadZipFile, ValueError, KeyError, OSError, EOFError) as exc:
         raise ValueError(f"damaged shard {path}: {type(exc).__name__}: {exc}") from None
-
-
-def _torch_dataset_base():
-    try:
-        from torch.utils.data import Dataset
-        return Dataset
-    except ImportError:  # pragma: no cover
-        return object
-
-
-class DemoDataset(_torch_dataset_base()):
-    """A demonstration folder as a lazily loaded torch Dataset (one shard in memory at a time).
-
-    Item: {"rgb": (H, W, 3) uint8, "depth": (H, W) float32, "instruction": str, "pick": (2,),
-    "place": (2,) float32 pixels, "heat_pick", "heat_place": (H, W) float32, "task": str,
-    "condition": str, "step": int} (numpy arrays; the model's collate function makes tensors).
-    """
-
-    def __init__(self, root: str | os.PathLike, heatmaps: bool = True):
-        self.root = Path(root)
-        self.index = load_index(self.root)
-        self.demos = self.index["demos"]
-        self.shards = [s["file"] for s in self.index["shards"]]
-        self.size = int(self.index["image_size"])
-        self.heatmaps = heatmaps
-        self._cache: tuple[int, dict] | None = None
-
-    def __len__(self) -> int:
-        return len(self.demos)
-
-    def _shard(self, i: int) -> dict:
-        if self._cache is None or self._cache[0] != i:
-            self._cache = (i, load_shard(self.root, self.shards[i]))
-        return self._cache[1]
-
-    def __getitem__(self, k: int) -> dict:
-        if not 0 <= k < len(self.demos):
-            raise IndexError(f"demo {k} out of range 0..{len(self.demos) - 1}")
-        meta = self.demos[k]
-        arr = self._shard(meta["shard"])
-        r = meta["row"]
-        item = {"rgb": arr["rgb"][r], "depth": arr["depth"][r], "pick": arr["pick"][r],
-                "place": arr["place"][r], "instruction": meta["instruction"], "task": meta["task"],
-                "condition": meta["condition"], "step": meta["step"]}
-        if self.heatmaps:
-            item["heat_pick"] = gaussian_heatmap(item["pick"], self.size)
-            item["heat_place"] = gaussian_heatmap(item["place"], self.size)
-        return item
 
 

@@ -4,8 +4,8 @@
 docs/experiments.md.
 
 Every cell is the quick recipe (training/recipes.py: the shipped architecture, model.DEFAULT_CONFIG,
-trained train.QUICK_STEPS steps from the frozen encoder on the same training demonstrations, seed,
-batch and learning rate) with one axis changed, then protocol.evaluate with K >= 10 episodes per
+trained as train.TRAIN_DEFAULTS says from the frozen encoder on the same training demonstrations and
+seed) with one axis changed, then protocol.evaluate with K >= 10 episodes per
 task and condition. The cells:
 - table III (PEFT on the frozen SigLIP-lite, cross-attention fusion): none / LoRA / IA3 / DoRA / full
   fine-tuning;
@@ -32,7 +32,6 @@ from t2f_lite.data.tasks import TASK_NAMES
 from t2f_lite.io import write_json
 from t2f_lite.perception.model import frozen_backbone, model_policy, trainable_fraction
 from t2f_lite.training import pretrain, train
-from t2f_lite.training.train import QUICK_LR, QUICK_STEPS
 from t2f_lite.training.demos import demos_from_records
 from t2f_lite.training.diagnostics import pixel_errors
 
@@ -83,9 +82,10 @@ NAMES = {"none": "PEFT none (frozen)", "lora": "PEFT LoRA", "ia3": "PEFT IA3", "
 def markdown(results: dict, episodes: int, seed: int, n_demos: int) -> str:
     """Tables II and III from {cell name: result}: per condition the step success with its Wilson
     95 % interval and step count, the mean of the 15 task-condition cells, the trainable share."""
+    d = train.TRAIN_DEFAULTS
     lines = ["# Ablations in miniature (tables II and III)", "",
-             f"Each cell: the quick recipe with one axis changed ({QUICK_STEPS} steps, seed {seed}, {n_demos} "
-             f"training demonstrations, batch 16, Adam lr {QUICK_LR:g}), then `protocol.evaluate` with {episodes} "
+             f"Each cell: the quick recipe with one axis changed ({d['steps']} steps, seed {seed}, {n_demos} "
+             f"training demonstrations, batch {d['batch']}, Adam lr {d['lr']:g}), then `protocol.evaluate` with {episodes} "
              "episodes per task and condition unless the row says otherwise. Step success (%) [Wilson 95 % "
              "interval] (n policy steps) per condition; Avg = mean of the 15 task-condition cells.", "",
              "| table | cell | trainable % | episodes | SI | UI | UT | Avg |", "|---|---|---|---|---|---|---|---|"]
@@ -141,9 +141,8 @@ def ablate(demos: dict, episodes: int, seed: int, workdir: str | Path, cells: li
             continue
         peft, fusion, bb = CELLS[key]
         t0 = time.perf_counter()
-        model = train.run(demos, work / f"{key}.pt", {"peft": peft, "fusion": fusion, "encoder": enc_cfg},
-                          backbones[bb], QUICK_STEPS, seed, lr=QUICK_LR, progress=True, threads=threads,
-                          meta={"command": f"python -m t2f_lite ablate --cells {key} --seed {seed}"})
+        model = train.run(demos, work / f"{key}.pt", {"seed": seed}, {"peft": peft, "fusion": fusion, "encoder": enc_cfg},
+                          backbones[bb], meta={"command": f"python -m t2f_lite ablate --cells {key} --seed {seed}"})
         table = evaluate(model_policy(model), episodes=episodes, seed=seed, progress=True)
         results[key] = {"table": table, "steps": model.meta["steps"], "episodes": episodes,
                         "trainable_pct": trainable_fraction(model), "seconds": round(time.perf_counter() - t0, 1),

@@ -27,9 +27,10 @@ GELU, added back. Five blocks see about 250 px, a whole garment, so the map can 
 this edge". The stem is instruction-independent and shared by the two decoders (config key
 "context": the number of blocks, 5 in the shipped checkpoints).
 
-Stated addition (grounding.py, config "grounding", on by default): each decoder also reads its
-branch's grounding map G (B, g, g), the pretrained backbone's patch-phrase score of the segment's
-noun phrase, upsampled to 56 x 56 and concatenated beside the detail map (one more channel of conv2).
+Stated addition (grounding.py; the perception model always uses it, ground_channels = 1): each
+decoder also reads its branch's grounding map G (B, g, g), the pretrained backbone's patch-phrase
+score of the segment's noun phrase, upsampled to 56 x 56 and concatenated beside the detail map
+(one more channel of conv2).
 
 Stated choice (config "mirror_detail", on in the shipped checkpoints): every kernel of the stem is made
 left-right symmetric (each convolution uses (w + w flipped left-right) / 2), so the detail map is

@@ -1,6 +1,7 @@
 """Phrase grounding maps: the backbone's own answer to "where is the <part>?", handed to the heatmap
-decoders (a stated addition to the paper's section III-C; config keys "grounding",
-"grounding_loss", "grounding_parts", "prior": on in the shipped checkpoints and train's defaults).
+decoders (a stated addition to the paper's section III-C: always part of the model; the model config's
+"prior" and the training settings "grounding_loss" and "grounding_parts", train.TRAIN_DEFAULTS, are
+on in the shipped checkpoints and train's defaults).
 
 SigLIP-lite is pretrained (pretrain.py) with a dense patch-phrase term: the caption "the left sleeve
 of the T-shirt" scores high against the patches around the left sleeve (encoder.dense_phrase_loss).
@@ -19,19 +20,19 @@ Each CUN decoder reads its branch's map as one more input channel at 56 x 56 (de
 describe parts and never contain one; words of unseen wording are [UNK] and dropped too.
 
 G runs through the model's own encoder, DoRA adapters included, so training the adapters for the
-heatmaps alone moves G off the parts. `grounding_loss` (training/losses.py, weight
+heatmaps alone moves G off the parts. `grounding_loss` (training/losses.py, training setting
 "grounding_loss", default 1) keeps G on the demonstration's pick / place patches: the pretraining's
 dense term, applied to the training instructions' noun phrases.
 
-The grounding prior (config "prior" w, `train --prior W`, default 4; model.grounding_prior):
+The grounding prior (model config "prior" w, `train --set prior=W`, default 4; model.grounding_prior):
 the decoders' logits get w * log G added (G upsampled to the image, floored at 1e-4), so the heatmap
 is the product of two experts, sigmoid(heatmap) ~ sigmoid(decoder) * G^w: G says which part, the
 decoder which pixel.
 Why it composes where the channel does not: in training, wherever G is low (the left sleeve, for
 "the right sleeve") the product is low whatever the decoder says, so the BCE no longer teaches the
 decoder to suppress the other sleeve; the shortcut "sleeve -> the right one" is explained away by G
-instead of being learnt. The part grounding loss (config "grounding_parts" k, `--grounding-parts K`,
-default 3; losses.part_grounding_loss) keeps the pretraining's dense term on while the adapters
+instead of being learnt. The part grounding loss (training setting "grounding_parts" k, `train --set
+grounding_parts=K`, default 3; losses.part_grounding_loss) keeps the pretraining's dense term on while the adapters
 train: k other keypoints per image, in seen part captions, against their patches, so that G stays
 right for phrases no training step uses ("the left sleeve"). A larger prior weight composes better
 and fits the seen tasks more slowly: G is a 16-px grid, so a strong prior pulls the argmax towards

@@ -35,12 +35,14 @@ FORMAT = "t2f_lite.perception/1"
 ASSETS = Path(__file__).resolve().parents[1] / "assets"
 CHECKPOINTS = {"benchmark": ASSETS / "benchmark.pt", "full": ASSETS / "full.pt"}
 DEFAULT_CHECKPOINT = "full"        # what run, demo and predict use; evaluate uses "benchmark"
-# the architecture and training signals of the shipped checkpoints (tests/test_model.py checks that
-# DEFAULT_CONFIG is the benchmark checkpoint's config): `train` with no option trains this model
+# the architecture of the shipped checkpoints (tests/test_model.py checks that DEFAULT_CONFIG is the
+# benchmark checkpoint's config): what builds and runs the model, and nothing of how it was trained
+# (training/train.py TRAIN_DEFAULTS holds that, recorded in a checkpoint's meta). `train` with no
+# option trains this model. prior: the grounding prior's weight at inference (grounding_prior);
+# mirror_detail: the detail stem's mirror-blind features (decoder.DetailStem).
 DEFAULT_CONFIG = {"encoder": EncoderConfig().to_dict(), "peft": "dora", "r": 4, "alpha": 8.0,
-                  "fusion": "cross", "d_h": 16, "channels": 16, "context": 5, "grounding": True,
-                  "grounding_loss": 1.0, "grounding_parts": 3, "prior": 4.0, "mirror_detail": True,
-                  "relabel": 0.0}
+                  "fusion": "cross", "d_h": 16, "channels": 16, "context": 5, "prior": 4.0,
+                  "mirror_detail": True}
 DEFAULT_BACKBONE = "benchmark"     # train's encoder: the frozen SigLIP-lite inside this checkpoint
 PRIOR_FLOOR = 1e-4          # log G is clamped at log(1e-4): the prior can lower a logit by <= 9.2 * prior
 
@@ -70,9 +72,9 @@ def grounding_prior(logits: torch.Tensor, g: torch.Tensor, weight: float) -> tor
 class PerceptionModel(nn.Module):
     """encoder (SigLIPLite), fusion (Fusion), detail stem and decoders pick / place (CUNDecoder).
 
-    forward(x (B, 4, H, W), ids (B, T)) -> (logit_pick (B, H, W), logit_place (B, H, W)) [and, with
-    return_grounding, the grounding dict of features() or None]. With config "prior"
-    > 0 the logits include the grounding prior (grounding_prior).
+    forward(x (B, 4, H, W), ids (B, T)) = heads(x, features(x, ids)) -> (logit_pick (B, H, W),
+    logit_place (B, H, W)) [and, with return_grounding, the grounding dict of features()]. With
+    config "prior" > 0 the logits include the grounding prior (grounding_prior).
     """
 
     def __init__(self, config: dict) -> None:
@@ -90,47 +92,44 @@ class PerceptionModel(nn.Module):
         self.and_id = self.vocab.index(L.AND)
         self.fusion = Fusion(enc.dim, config["d_h"], config["fusion"])
         self.detail = DetailStem(4, config["channels"], config["context"], bool(config["mirror_detail"]))
-        self.grounding = bool(config["grounding"])
         self.prior = float(config["prior"])
         if self.prior < 0 or not np.isfinite(self.prior):
             raise ValueError(f"config 'prior' must be a finite weight >= 0, got {config.get('prior')!r}")
-        if self.prior > 0 and not self.grounding:
-            raise ValueError("config 'prior' > 0 needs the grounding maps (config 'grounding': True)")
-        g = int(self.grounding)
         self.pick_decoder = CUNDecoder(enc.dim, self.encoder.grid, enc.image_size, config["channels"],
-                                       config["channels"], g)
+                                       config["channels"], 1)
         self.place_decoder = CUNDecoder(enc.dim, self.encoder.grid, enc.image_size, config["channels"],
-                                        config["channels"], g)
+                                        config["channels"], 1)
         self.register_buffer("caption_words", caption_word_mask(self.vocab), persistent=False)
 
     def features(self, x: torch.Tensor, ids: torch.Tensor, return_weights: bool = False):
-        """Eqs. 1-8: (F_hat_pick, F_hat_place) (B, P+1, D) [, attention weights]; with the grounding
-        option also the grounding maps {"pick", "place"} (B, g, g) and the image features they were
-        scored against, "patches" f_o (B, P, D) (losses.part_grounding_loss scores more phrases), as
-        the last element."""
+        """Eqs. 1-8: (F_hat_pick, F_hat_place) (B, P+1, D) [, attention weights], and as the last
+        element the grounding maps {"pick", "place"} (B, g, g) with the image features they were
+        scored against, "patches" f_o (B, P, D) (losses.part_grounding_loss scores more phrases)."""
         pick_mask, place_mask = segment_masks(ids, self.and_id)
         f_o = self.encoder.encode_image(x)                                  # eq. 1, image
-        if not self.grounding:
-            f_l = self.encoder.encode_text(ids)                             # eq. 1, text
-            return self.fusion(f_o, f_l, pick_mask, place_mask, return_weights)
         # one text-tower pass for the instruction and the two noun phrases (rows are independent)
         b = ids.shape[0]
         pids = torch.cat([phrase_ids(ids, m, self.caption_words) for m in (pick_mask, place_mask)])
-        f_all = self.encoder.encode_text(torch.cat([ids, pids]))            # (3B, T, D)
+        f_all = self.encoder.encode_text(torch.cat([ids, pids]))            # eq. 1, text (3B, T, D)
         fused = self.fusion(f_o, f_all[:b], pick_mask, place_mask, return_weights)
         g_pick, g_place = grounding_map(self.encoder, f_o, pids, f_all[b:]).chunk(2)
         return (*fused, {"pick": g_pick, "place": g_place, "patches": f_o})
 
-    def forward(self, x: torch.Tensor, ids: torch.Tensor, return_grounding: bool = False):
-        out = self.features(x, ids)
-        detail = self.detail(x)
-        ground = out[2] if self.grounding else None
-        g_pick, g_place = (ground["pick"], ground["place"]) if ground is not None else (None, None)
-        logits = (self.pick_decoder(out[0], detail, g_pick), self.place_decoder(out[1], detail, g_place))
+    def heads(self, x: torch.Tensor, feats: tuple) -> tuple[torch.Tensor, torch.Tensor]:
+        """Eqs. 9-12 on features(x, ids): the detail stem, both CUN decoders reading their grounding
+        maps, and the grounding prior (config "prior" > 0) -> logits (pick, place), each (B, H, W)."""
+        ground, detail = feats[-1], self.detail(x)
+        logits = (self.pick_decoder(feats[0], detail, ground["pick"]),
+                  self.place_decoder(feats[1], detail, ground["place"]))
         if self.prior > 0:
-            logits = (grounding_prior(logits[0], g_pick, self.prior),
-                      grounding_prior(logits[1], g_place, self.prior))
-        return (*logits, ground) if return_grounding else logits
+            logits = (grounding_prior(logits[0], ground["pick"], self.prior),
+                      grounding_prior(logits[1], ground["place"], self.prior))
+        return logits
+
+    def forward(self, x: torch.Tensor, ids: torch.Tensor, return_grounding: bool = False):
+        feats = self.features(x, ids)
+        logits = self.heads(x, feats)
+        return (*logits, feats[-1]) if return_grounding else logits
 
 
 def build_model(config: dict | None = None, backbone: dict | None = None, seed: int = 0) -> PerceptionModel:
@@ -199,11 +198,12 @@ def load_model(checkpoint: str | os.PathLike | None = None) -> PerceptionModel:
     missing = sorted(set(DEFAULT_CONFIG) - set(config))
     if missing:
         raise ValueError(f"checkpoint {path} has an incomplete config: no {', '.join(missing)} (a checkpoint "
-                         f"needs every key of DEFAULT_CONFIG: {', '.join(DEFAULT_CONFIG)})")
+                         f"needs the architecture, every key of DEFAULT_CONFIG: {', '.join(DEFAULT_CONFIG)})")
     unknown = sorted(set(config) - set(DEFAULT_CONFIG) - {"vocab"})
     if unknown:
-        raise ValueError(f"checkpoint {path} has config keys this version does not know: {', '.join(unknown)} "
-                         f"(allowed: {', '.join(DEFAULT_CONFIG)}, vocab)")
+        raise ValueError(f"checkpoint {path} has config keys that are not architecture: {', '.join(unknown)} "
+                         f"(allowed: {', '.join(DEFAULT_CONFIG)}, vocab; training settings such as loss weights "
+                         "belong in the checkpoint's meta)")
     try:
         model = build_model(config)
     except (TypeError, ValueError, RuntimeError, KeyError) as exc:

@@ -10,28 +10,29 @@ import numpy as np
 import torch
 import torch.nn.functional as F
 
-from t2f_lite.perception.encoder import patch_targets, tokenize_batch
+from t2f_lite.data.dataset import gaussian_heatmap
+from t2f_lite.perception.encoder import patch_targets
 from t2f_lite.perception.grounding import grounding_map
-from t2f_lite.training.captions import extra_keypoints, garment_noun, part_caption
 
 
 def heatmap_loss(logit_pick: torch.Tensor, logit_place: torch.Tensor,
                  gt_pick: torch.Tensor, gt_place: torch.Tensor) -> torch.Tensor:
     """Eq. 14: BCE(sigmoid(logit_pick), gt_pick) + BCE(sigmoid(logit_place), gt_place) against the
-    Gaussian targets (sigma 5 px, peak 1; gaussian_batch); all inputs (B, H, W). The paper sums over
+    Gaussian targets (sigma 5 px, peak 1; dataset.gaussian_heatmap); all inputs (B, H, W). The paper sums over
     pixels (eq. 15); this takes the mean over pixels and the batch (the sum divided by B*H*W: the
     same minimiser, a learning-rate-friendly scale). No pos_weight or focal weighting is used."""
     return (F.binary_cross_entropy_with_logits(logit_pick, gt_pick)
             + F.binary_cross_entropy_with_logits(logit_place, gt_place))
 
 
-def gaussian_batch(uv: torch.Tensor, size: int, sigma: float | None = None) -> torch.Tensor:
-    """Gaussian heatmaps (B, H, W), peak 1, sigma 5 px at 224 (dataset.gaussian_heatmap) at uv (B, 2)."""
-    s = 5.0 * size / 224.0 if sigma is None else sigma
-    x = torch.arange(size, dtype=torch.float32)
-    gx = torch.exp(-0.5 * ((x[None] - uv[:, 0:1]) / s) ** 2)
-    gy = torch.exp(-0.5 * ((x[None] - uv[:, 1:2]) / s) ** 2)
-    return gy[:, :, None] * gx[:, None, :]
+def heatmap_loss_floor(size: int = 224) -> float:
+    """The lowest value heatmap_loss can reach: the mean binary entropy of the Gaussian targets
+    (dataset.gaussian_heatmap, peak 1), twice (pick and place). A target pixel t in (0, 1) costs at
+    least H(t) = -t log t - (1 - t) log(1 - t) whatever the logit; the loss curves of notebook 06
+    draw this floor."""
+    t = gaussian_heatmap(np.array([size / 2.0, size / 2.0]), size).astype(np.float64)
+    t = t[(t > 0) & (t < 1)]
+    return float(2 * np.sum(-t * np.log(t) - (1 - t) * np.log1p(-t)) / size ** 2)
 
 
 def map_bce(encoder, g: torch.Tensor, uv) -> torch.Tensor:
@@ -48,18 +49,11 @@ def grounding_loss(model, ground: dict, pick: np.ndarray, place: np.ndarray) -> 
     return (map_bce(model.encoder, ground["pick"], pick) + map_bce(model.encoder, ground["place"], place)) / 2
 
 
-def part_grounding_loss(model, patches: torch.Tensor, demos: dict, idx: np.ndarray, k: int,
-                        rng: np.random.Generator) -> torch.Tensor:
-    """The pretraining's dense term kept on while the adapters train (config "grounding_parts" k):
-    per image k named keypoints other than its pick and place parts (captions.extra_keypoints), each
-    in a seen part caption (captions.part_caption), scored against the image's patches (B, P, D)
-    (grounding.grounding_map) -> map_bce at the keypoints' pixels. It keeps
-    G right for phrases no training step uses, e.g. "the left sleeve" (the stated pretraining choice)."""
-    gs = [demos["garment"][i] for i in idx]
-    names, uv = extra_keypoints(gs, [demos["pick_part"][i] for i in idx],
-                                [demos["place_part"][i] for i in idx], demos["keypoints"][idx], k, rng)
-    nouns = [garment_noun(g, rng) for g in gs]
-    captions = [part_caption(names[i][j], nouns[i], rng) for j in range(k) for i in range(len(gs))]
-    pids = tokenize_batch(captions, model.vocab, model.encoder.cfg.max_len).to(patches.device)  # (k B, T)
-    g = grounding_map(model.encoder, patches, pids)                                # (k B, g, g)
-    return map_bce(model.encoder, g, uv.transpose(1, 0, 2).reshape(-1, 2))
+def part_grounding_loss(model, patches: torch.Tensor, part_ids: torch.Tensor, part_uv: np.ndarray) -> torch.Tensor:
+    """The pretraining's dense term kept on while the adapters train (training setting
+    "grounding_parts" k): the seen part captions of k other named keypoints per image (step.part_queries:
+    ids (k B, T), keypoint-major, and their pixels (k B, 2)), scored against the image's patches
+    (B, P, D) (grounding.grounding_map) -> map_bce at the keypoints' pixels. It keeps G right for
+    phrases no training step uses, e.g. "the left sleeve" (the stated pretraining choice)."""
+    g = grounding_map(model.encoder, patches, part_ids)                            # (k B, g, g)
+    return map_bce(model.encoder, g, part_uv)

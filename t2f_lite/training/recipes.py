@@ -4,8 +4,8 @@ card reports. `python -m t2f_lite recipe NAME [--out DIR] [--dry-run]` runs one 
 
 - quick: the paper's setting, fast. The shipped frozen SigLIP-lite encoder (the paper too freezes a
   pretrained encoder) with fresh DoRA adapters, fusion and decoders, trained on 3,000 fresh
-  training demonstrations for 1,300 steps (`train`'s defaults) at a peak learning rate of 2e-3
-  (twice train's default: measured better for a budget this short, docs/experiments.md). A
+  training demonstrations for 1,300 steps at a peak learning rate of 2e-3 (`train`'s defaults,
+  train.TRAIN_DEFAULTS; 2e-3 measured better than 1e-3 for a budget this short, docs/experiments.md). A
   student's run: about ten minutes on a 2-core laptop (t2f_lite/assets/quick.json has the time of
   each command).
 - benchmark: the shipped benchmark checkpoint (t2f_lite/assets/benchmark.pt), its stages as they
@@ -16,7 +16,9 @@ card reports. `python -m t2f_lite recipe NAME [--out DIR] [--dry-run]` runs one 
 - full: the shipped full checkpoint (t2f_lite/assets/full.pt): the benchmark recipe, then the
   full and open data and 5,000 steps of fine-tuning on them.
 
-A recipe is a list of command lines with "{out}" for its folder; run_recipe runs them one by one
+A recipe is a list of command lines with "{out}" for its folder; each line writes out every value
+that differs from the command's defaults (the learning rate of 1e-3 of the benchmark and full stages
+included: it was train's default when they ran); run_recipe runs them one by one
 in subprocesses (each with the whole machine), times each, and writes {out}/recipe.json (the
 commands, the seconds of each, the total) atomically after every command, so an interrupted
 recipe shows how far it went. Run again, it goes on: a `dataset` folder with its index is complete
@@ -37,7 +39,7 @@ BENCHMARK_STAGES = [
     "python -m t2f_lite dataset --out {out}/train16k --n 16000 --seed 0",
     "python -m t2f_lite pretrain --data {out}/train16k --out {out}/siglip_lite.pt --steps 595 --seed 0",
     "python -m t2f_lite --threads 1 train --data {out}/train16k --init {out}/siglip_lite.pt "
-    "--set prior=0 grounding_parts=0 mirror_detail=false --steps 8498 --seed 0 --out {out}/stage1.pt",
+    "--set prior=0 grounding_parts=0 mirror_detail=false --steps 8498 --lr 1e-3 --seed 0 --out {out}/stage1.pt",
     "python -m t2f_lite --threads 1 train --data {out}/train16k --init {out}/stage1.pt --lr 3e-4 --steps 3722 "
     "--seed 0 --out {out}/stage2.pt",
     "python -m t2f_lite train --data {out}/train16k --init {out}/stage2.pt --lr 3e-4 --steps 4511 --seed 1 "
@@ -46,7 +48,7 @@ BENCHMARK_STAGES = [
 RECIPES = {
     "quick": [
         "python -m t2f_lite dataset --out {out}/train3k --n 3000 --seed 0",
-        "python -m t2f_lite train --data {out}/train3k --lr 2e-3 --out {out}/quick.pt",     # train.QUICK_LR
+        "python -m t2f_lite train --data {out}/train3k --out {out}/quick.pt",           # train's defaults
         "python -m t2f_lite evaluate --checkpoint {out}/quick.pt --episodes 20 --json --out {out}/quick_eval.json",
     ],
     "benchmark": BENCHMARK_STAGES + [
@@ -58,7 +60,7 @@ RECIPES = {
         "python -m t2f_lite dataset --out {out}/full4k_noise6 --n 4000 --seed 2 --condition full --noise-mm 6",
         "python -m t2f_lite dataset --out {out}/open12k --n 12000 --seed 4 --condition open",
         "python -m t2f_lite --threads 1 train --full --data {out}/full8k {out}/full4k_noise6 {out}/open12k "
-        "--init {out}/benchmark.pt --steps 5000 --seed 0 --out {out}/full.pt",
+        "--init {out}/benchmark.pt --steps 5000 --lr 1e-3 --seed 0 --out {out}/full.pt",
         "python -m t2f_lite evaluate --checkpoint {out}/full.pt --conditions open --episodes 50 --json "
         "--out {out}/full_eval.json",
     ],
