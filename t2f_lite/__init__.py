@@ -30,8 +30,7 @@ _MODULES = {
     "data.dataset": ("DemoDataset", "gaussian_heatmap"),
     "data.protocol": ("evaluate",),
     # the perception module (section III-C)
-    "perception.peft": ("DoRALinear", "LoRALinear", "IA3Linear", "inject_adapters", "trainable_parameters",
-                        "adapter_state_dict", "load_adapter_state_dict", "save_adapters", "load_adapters"),
+    "perception.peft": ("DoRALinear", "LoRALinear", "IA3Linear", "inject_adapters", "trainable_parameters"),
     "perception.model": ("predict", "load_model"),
     # the task planner (section III-B)
     "planning.planner": ("plan", "build_prompt", "PlanError", "parse_plan"),

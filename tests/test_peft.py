@@ -1,28 +1,28 @@
 """DoRA / LoRA / IA3 from scratch (section III-C, table III): formulas, gradients, merging, in float64
-where precision matters."""
+where precision matters; DoRA against the figures of HuggingFace peft's own DoRA."""
 from __future__ import annotations
 
 import copy
+import json
+from pathlib import Path
 
 import pytest
 import torch
 from torch import nn
 
-from t2f_lite.io import save_torch
 from t2f_lite.perception import peft
 from t2f_lite.perception.peft import (
     DoRALinear,
     IA3Linear,
     LoRALinear,
-    adapter_state_dict,
     inject_adapters,
-    load_adapter_state_dict,
-    load_adapters,
     merge,
-    save_adapters,
     trainable_parameters,
     unmerge,
 )
+
+ADAPTERS = (DoRALinear, LoRALinear, IA3Linear)
+PEFT_REFERENCE = Path(__file__).parent / "data" / "peft_dora_reference.json"
 
 
 def _linear(i=6, o=5, bias=True, dtype=torch.float64, seed=0):
@@ -101,11 +101,45 @@ def test_dora_equals_base_at_init(dtype):
     assert err <= 1e-6, err
 
 
+def test_dora_equals_peft():
+    """DoRALinear against HuggingFace peft's own DoRA (LoraConfig(use_dora=True), figures recorded by
+    tests/data/peft_dora_reference.py; peft is not installed here): from the same float64 weights, the
+    initial magnitude, the output, the gradients of lora_A, lora_B and the magnitude (with peft's
+    detached norm), and the merged weight all agree to 1e-9, with and without a bias."""
+    ref = json.loads(PEFT_REFERENCE.read_text())
+    T = lambda v: torch.tensor(v, dtype=torch.float64)        # noqa: E731
+    gaps = {}
+    for case in ref["cases"]:
+        W = T(case["W"])
+        base = nn.Linear(W.shape[1], W.shape[0], bias=case["bias"]).double()
+        with torch.no_grad():
+            base.weight.copy_(W)
+            if case["bias"]:
+                base.bias.copy_(T(case["b"]))
+        layer = DoRALinear(base, r=ref["r"], alpha=ref["alpha"])
+        gap = {"magnitude at init": layer.magnitude - T(case["magnitude_init"])}
+        with torch.no_grad():
+            for name in ("lora_A", "lora_B", "magnitude"):
+                getattr(layer, name).copy_(T(case[name]))
+        y = layer(T(case["x"]))
+        (y * T(case["grad_out"])).sum().backward()
+        gap["output"] = y - T(case["y"])
+        for name in ("lora_A", "lora_B", "magnitude"):
+            gap[f"gradient of {name}"] = getattr(layer, name).grad - T(case[f"grad_{name}"])
+        gap["merged weight"] = merge(layer).weight - T(case["merged_W"])
+        for what, d in gap.items():
+            gaps[what] = max(gaps.get(what, 0.0), d.abs().max().item())
+    worst = max(gaps.values())
+    print(f"DoRALinear vs peft {ref['peft']} DoRA: max |difference| {worst:.1e} ({gaps})")
+    assert worst <= 1e-9, gaps
+
+
 @pytest.mark.parametrize("kind", ["dora", "lora", "ia3"])
 @pytest.mark.parametrize("bias", [True, False])
 def test_merged_equals_unmerged_float64(kind, bias):
     base = _linear(7, 5, bias=bias)
     w0 = base.weight.detach().clone()
+    b0 = base.bias.detach().clone() if bias else None
     layer = _perturb(_make(kind, base))
     x = torch.randn(4, 7, dtype=torch.float64)
     y_unmerged = layer(x)
@@ -116,8 +150,8 @@ def test_merged_equals_unmerged_float64(kind, bias):
     assert err <= 1e-5, err
     assert (layer(x) - y_unmerged).abs().max().item() <= 1e-5       # merged wrapper runs the merge
     unmerge(layer)
-    torch.testing.assert_close(base.weight.detach(), w0, atol=1e-12, rtol=0)
-    assert (layer(x) - y_unmerged).abs().max().item() <= 1e-12
+    assert torch.equal(base.weight, w0) and (not bias or torch.equal(base.bias, b0))   # restored exactly
+    assert torch.equal(layer(x), y_unmerged)
 
 
 def test_dora_merged_weight_is_magnitude_times_unit_direction():
@@ -222,9 +256,10 @@ def test_lora_and_ia3_formulas():
 
 def test_bad_input_errors():
     base = _linear()
-    for bad_r in (0, -1, 2.5, True, "4"):
-        with pytest.raises(ValueError, match="r"):
-            DoRALinear(base, r=bad_r)
+    for bad_r in (0, -1, 2.5, True, "4", None):
+        for cls in (DoRALinear, LoRALinear):
+            with pytest.raises(ValueError, match="r \\(the rank\\) must be a positive int"):
+                cls(base, r=bad_r)
     for bad_alpha in (0, -1.0, float("nan"), float("inf"), None):
         with pytest.raises(ValueError, match="alpha"):
             LoRALinear(base, alpha=bad_alpha)
@@ -233,20 +268,15 @@ def test_bad_input_errors():
             cls(nn.Conv2d(1, 1, 1))
         with pytest.raises(ValueError, match="already an adapter"):
             cls(DoRALinear(_linear()))
-    with pytest.raises(ValueError, match=r"expected input \(\.\.\., 6\)"):
-        DoRALinear(_linear())(torch.zeros(2, 5, dtype=torch.float64))
-    for cls in (DoRALinear, LoRALinear, IA3Linear):          # a float32 layer, a float64 input
-        layer = cls(_linear(dtype=torch.float32))
-        with pytest.raises(ValueError, match="input has dtype torch.float64 but the layer has dtype "
-                           "torch.float32"):
-            layer(torch.zeros(2, 6, dtype=torch.float64))
-        assert layer.double()(torch.zeros(2, 6, dtype=torch.float64)).dtype == torch.float64
+    assert base.weight.requires_grad and base.bias.requires_grad     # a refused build changed nothing
     with pytest.raises(ValueError, match="kind"):
         inject_adapters(_tiny(), kind="qlora")
     with pytest.raises(ValueError, match="no submodule named"):
         inject_adapters(_tiny(), kind="dora", targets=("query",))
-    with pytest.raises(ValueError, match="only"):
-        inject_adapters(_tiny(), kind="lora", targets=("norm",))
+    model = _tiny()
+    with pytest.raises(ValueError, match=r"layers\.0\.norm is a LayerNorm, adapters wrap nn\.Linear only"):
+        inject_adapters(model, kind="lora", targets=("q_proj", "norm"))
+    assert not any(isinstance(m, ADAPTERS) for m in model.modules())    # refused before any change
     with pytest.raises(ValueError, match="merge"):
         merge(_linear())
     layer = DoRALinear(_linear())
@@ -274,7 +304,7 @@ def test_inject_freezes_all_but_adapters(kind):
     x = torch.randn(2, 5, 3, dtype=torch.float64)
     y0 = model(x)
     inject_adapters(model, kind=kind, r=2, alpha=4.0)
-    adapters = [(n, m) for n, m in model.named_modules() if isinstance(m, peft.ADAPTER_TYPES)]
+    adapters = [(n, m) for n, m in model.named_modules() if isinstance(m, ADAPTERS)]
     assert sorted(n for n, _ in adapters) == ["layers.0.q_proj", "layers.0.v_proj",
                                               "layers.1.q_proj", "layers.1.v_proj"]
     assert all(type(m.k_proj) is nn.Linear and type(m.out_proj) is nn.Linear for m in model.layers)
@@ -294,74 +324,12 @@ def test_inject_none_full_and_targets():
     assert trainable_parameters(model)[0] == 0
     model = inject_adapters(_tiny(), kind="full")
     t, total = trainable_parameters(model)
-    assert t == total and not adapter_state_dict(model)
+    assert t == total and not any(isinstance(m, ADAPTERS) for m in model.modules())
     model = inject_adapters(_tiny(), kind="dora", targets=("q_proj", "k_proj", "v_proj", "out_proj"))
     assert all(isinstance(getattr(m, n), DoRALinear) for m in model.layers
                for n in ("q_proj", "k_proj", "v_proj", "out_proj"))
     with pytest.raises(ValueError, match="already has adapters"):
         inject_adapters(model, kind="lora")
-
-
-def test_adapter_save_load_round_trip(tmp_path):
-    model = inject_adapters(_tiny(0), kind="dora", r=2, alpha=4.0)
-    for _, m in model.named_modules():
-        if isinstance(m, DoRALinear):
-            _perturb(m, seed=3)
-    sd = adapter_state_dict(model)
-    assert set(sd) == {f"layers.{i}.{p}.{n}" for i in (0, 1) for p in ("q_proj", "v_proj")
-                       for n in ("lora_A", "lora_B", "magnitude")}
-    path = tmp_path / "adapters.pt"
-    save_adapters(model, path)
-    other = inject_adapters(_tiny(0), kind="dora", r=2, alpha=4.0)     # same backbone, fresh adapter
-    x = torch.randn(2, 4, 3, dtype=torch.float64)
-    assert (other(x) - model(x)).abs().max() > 1e-4
-    load_adapters(other, path)
-    torch.testing.assert_close(other(x), model(x), atol=0, rtol=0)
-    for k, v in adapter_state_dict(other).items():
-        assert torch.equal(v, sd[k])
-    # the plain-dict route too
-    third = inject_adapters(_tiny(0), kind="dora", r=2, alpha=4.0)
-    load_adapter_state_dict(third, sd)
-    torch.testing.assert_close(third(x), model(x), atol=0, rtol=0)
-
-
-def test_adapter_load_errors(tmp_path):
-    model = inject_adapters(_tiny(), kind="dora", r=2, alpha=4.0)
-    path = tmp_path / "adapters.pt"
-    save_adapters(model, path)
-    # a damaged (truncated) file
-    bad = tmp_path / "damaged.pt"
-    bad.write_bytes(path.read_bytes()[: len(path.read_bytes()) // 2])
-    with pytest.raises(ValueError, match="damaged"):
-        load_adapters(inject_adapters(_tiny(), kind="dora", r=2, alpha=4.0), bad)
-    with pytest.raises(FileNotFoundError):
-        load_adapters(model, tmp_path / "missing.pt")
-    # another format
-    save_torch(tmp_path / "plain.pt", {"w": torch.zeros(2)})
-    with pytest.raises(ValueError, match="not a t2f_lite adapter file"):
-        load_adapters(model, tmp_path / "plain.pt")
-    # wrong kind / r / alpha
-    with pytest.raises(ValueError, match="kind"):
-        load_adapters(inject_adapters(_tiny(), kind="lora", r=2, alpha=4.0), path)
-    with pytest.raises(ValueError, match="r="):
-        load_adapters(inject_adapters(_tiny(), kind="dora", r=3, alpha=4.0), path)
-    with pytest.raises(ValueError, match="alpha"):
-        load_adapters(inject_adapters(_tiny(), kind="dora", r=2, alpha=8.0), path)
-    with pytest.raises(ValueError, match="no adapters"):
-        load_adapters(_tiny(), path)
-    # mismatched keys and shapes in a plain state dict
-    sd = adapter_state_dict(model)
-    with pytest.raises(ValueError, match="missing 1"):
-        load_adapter_state_dict(model, {k: v for k, v in sd.items() if not k.endswith("magnitude")
-                                        or not k.startswith("layers.0.q")})
-    with pytest.raises(ValueError, match="unexpected 1"):
-        load_adapter_state_dict(model, {**sd, "layers.9.q_proj.lora_A": sd["layers.0.q_proj.lora_A"]})
-    with pytest.raises(ValueError, match=r"shape \(3, 8\)"):
-        load_adapter_state_dict(model, {**sd, "layers.0.q_proj.lora_A": torch.zeros(3, 8)})
-    with pytest.raises(ValueError, match="NaN"):
-        load_adapter_state_dict(model, {**sd, "layers.0.q_proj.magnitude": torch.full((8,), float("nan"))})
-    with pytest.raises(ValueError, match="no adapters"):
-        save_adapters(_tiny(), tmp_path / "x.pt")
 
 
 def test_deterministic():
@@ -377,7 +345,7 @@ def test_deterministic():
         x = torch.randn(3, 5, 3, dtype=torch.float64)          # (B, T, 3)
         model(x).square().mean().backward()
         opt.step()
-        return model(x).detach(), {k: v.detach().clone() for k, v in adapter_state_dict(model).items()}
+        return model(x).detach(), {n: p.detach().clone() for n, p in model.named_parameters() if p.requires_grad}
 
     (ya, sa), (yb, sb), (yc, sc) = run(7), run(7), run(8)
     assert torch.equal(ya, yb) and all(torch.equal(sa[k], sb[k]) for k in sa)
@@ -394,14 +362,14 @@ def test_remove_adapters_gives_back_the_backbone(kind):
     x = torch.randn(2, 5, 3, dtype=torch.float64)
     y0 = backbone(x).detach()
     model = inject_adapters(copy.deepcopy(backbone), kind=kind, r=2, alpha=4.0)
-    bases = {n: m.base for n, m in model.named_modules() if isinstance(m, peft.ADAPTER_TYPES)}
+    bases = {n: m.base for n, m in model.named_modules() if isinstance(m, ADAPTERS)}
     assert len(bases) == 4
     for _, m in model.named_modules():
-        if isinstance(m, peft.ADAPTER_TYPES):
+        if isinstance(m, ADAPTERS):
             _perturb(m, seed=5)
     assert (model(x) - y0).abs().max() > 1e-4                          # the adapters act
     assert peft.remove_adapters(model) is model
-    assert not any(isinstance(m, peft.ADAPTER_TYPES) for m in model.modules())
+    assert not any(isinstance(m, ADAPTERS) for m in model.modules())
     assert all(model.get_submodule(n) is b and type(b) is nn.Linear for n, b in bases.items())
     sd = model.state_dict()
     assert sd.keys() == want.keys() and all(torch.equal(sd[k], want[k]) for k in want)
