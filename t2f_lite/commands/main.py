@@ -31,7 +31,7 @@ COMMANDS = {
     "eval-planner": ("eval_planner", "planning success per task, every plan verified in simulation"),
     "grade": ("grade", "grade an exercise: python -m t2f_lite grade exercises/ex01_fold_metrics"),
     "render-notebooks": ("render_notebooks", "execute the notebooks in full mode into docs/notebooks/ (--only NAME ...)"),
-    "bench": ("bench", "benchmarks: bench sim | dataset | model | robot | demo | pixels (one JSON line)"),
+    "bench": ("bench", "benchmarks: bench sim | dataset | model | robot | demo | pixels | asr | train (one JSON line)"),
 }
 
 

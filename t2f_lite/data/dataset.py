@@ -365,7 +365,8 @@ class DemoDataset(_torch_dataset_base()):
 
     Item: {"rgb": (H, W, 3) uint8, "depth": (H, W) float32, "instruction": str, "pick": (2,),
     "place": (2,) float32 pixels, "heat_pick", "heat_place": (H, W) float32, "task": str,
-    "condition": str, "step": int} (numpy arrays; the model's collate function makes tensors).
+    "condition": str, "step": int} (numpy arrays; a torch DataLoader's default collate stacks a batch
+    of them into tensors, the strings into lists).
     """
 
     def __init__(self, root: str | os.PathLike, heatmaps: bool = True):

@@ -30,10 +30,10 @@ import numpy as np
 
 from t2f_lite.data import language as L
 from t2f_lite.data.dataset import TEST_SEED_BASE, surface_pixel
-from t2f_lite.data.tasks import TASK_NAMES, check_task, open_plan, oracle_action
+from t2f_lite.data.tasks import TASK_NAMES, SubTask, check_task, open_plan, oracle_action
 from t2f_lite.robot.pixel_to_3d import pixel_depth
 from t2f_lite.sim.camera import IMAGE_SIZE, project, unproject
-from t2f_lite.sim.cloth import Cloth, copy_cloth, keypoint_xy, make_garment, pick_place
+from t2f_lite.sim.cloth import Cloth, copy_cloth, make_garment, pick_place
 from t2f_lite.sim.garments import GARMENT_KINDS, check_kind
 from t2f_lite.sim.metrics import SUCCESS_MPD_M, mask_iou, mpd
 from t2f_lite.sim.rendering import cloth_mask, depth_mask, render
@@ -59,9 +59,7 @@ def oracle_policy(get_state: Callable[[], Cloth]) -> Policy:
     def policy(rgb: np.ndarray, depth: np.ndarray, instruction: str) -> tuple:
         cloth = get_state()
         pick_part, place_part = L.parse_instruction(instruction, cloth.kind)
-        gamma = 1.0
-        pick = keypoint_xy(cloth, pick_part)
-        place = pick + gamma * (keypoint_xy(cloth, place_part) - pick)
+        pick, place = oracle_action(cloth, SubTask(pick_part, place_part))
         h = cloth.height[cloth.keypoints[pick_part]]
         pick_px = project(np.array([[pick[0], pick[1], h]]), depth.shape[0])[0][0]
         return pick_px, surface_pixel(place, depth)

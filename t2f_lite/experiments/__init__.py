@@ -7,7 +7,7 @@ Files:
     open_commands.jsonl   the 100 open commands with their intended plans (data, not code)
 
 Entry points:
-    ablate.ablate(demos, sigmoid_backbone, minutes, episodes, seed, workdir, cells)
+    ablate.ablate(demos, episodes, seed, workdir, cells)
     (or `python -m t2f_lite ablate`), planner_eval.evaluate_planner(backend)
     (or `python -m t2f_lite eval-planner`)
 """
