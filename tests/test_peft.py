@@ -269,6 +269,11 @@ def test_bad_input_errors():
         with pytest.raises(ValueError, match="already an adapter"):
             cls(DoRALinear(_linear()))
     assert base.weight.requires_grad and base.bias.requires_grad     # a refused build changed nothing
+    for cls in ADAPTERS:            # no check per forward pass: torch refuses a wrong width or dtype
+        with pytest.raises(RuntimeError):
+            cls(_linear())(torch.zeros(2, 5, dtype=torch.float64))
+        with pytest.raises(RuntimeError):
+            cls(_linear())(torch.zeros(2, 6, dtype=torch.float32))
     with pytest.raises(ValueError, match="kind"):
         inject_adapters(_tiny(), kind="qlora")
     with pytest.raises(ValueError, match="no submodule named"):

@@ -11,9 +11,9 @@ DoRA (Liu et al., ICML 2024) splits a weight W (out x in) into a magnitude and a
 where ||.|| is the norm of each output feature's weight vector: the norm over `in` for every row of
 the (out x in) torch weight. The paper writes W as (in x out) and calls it a column norm; HuggingFace
 peft and this module compute `V.norm(dim=1)`, the same thing. ||V|| is detached from the graph
-(section 4.3): it is treated as a constant in backward, which saves memory and barely changes the
-gradient. With A Kaiming-uniform, B zeros and m = ||W||, the wrapped layer equals its base at
-initialisation. The forward never builds W' explicitly (peft's formulation):
+(section 4.3): it is treated as a constant in backward, which saves memory; the gradients of A and B
+are then not the exact ones (notebook 04 measures how far), and DoRA reports no loss of accuracy from
+it. With A Kaiming-uniform, B zeros and m = ||W||, the wrapped layer equals its base at initialisation. The forward never builds W' explicitly (peft's formulation):
 
     y = W x + (m / ||V|| - 1) * (W x) + (m / ||V||) * s * B (A x) + b
 
