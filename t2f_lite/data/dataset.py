@@ -358,5 +358,3 @@ def load_shard(root: str | os.PathLike, name: str) -> dict:
         raise FileNotFoundError(f"shard {path} is missing") from None
     except (zipfile.BadZipFile, ValueError, KeyError, OSError, EOFError) as exc:
         raise ValueError(f"damaged shard {path}: {type(exc).__name__}: {exc}") from None
-
-
