@@ -146,11 +146,11 @@ def test_rule_based_plans_every_known_command():
 @pytest.mark.parametrize("command, task", [
     ("fold the towel in quarters", "DSF"), ("Please halve the napkin two times", "DSF"),
     ("fold the cloth in half, then in half again", "DSF"),
-    ("make a triangle out of the towel", "DTF"), ("fold the rag diagonally, twice", "DTF"),
+    ("make a small triangle out of the towel", "DTF"), ("fold the rag diagonally, twice", "DTF"),
     ("corners to the middle please", "FCIF"), ("bring all the corners of the towel in to the center", "FCIF"),
     ("fold my tee", "TSF"), ("FOLD THE SHIRT", "TSF"), ("could you fold this t-shirt for me", "TSF"),
     ("Fold the top", "TSF"),
-    ("please fold these pants", "TF"), ("fold the slacks in half", "TF"), ("Fold up my jeans", "TF"),
+    ("please fold these pants", "TF"), ("fold the slacks in half twice", "TF"), ("Fold up my jeans", "TF"),
     ("fold the trousers leg over leg", "TF"),
 ])
 def test_rule_based_understands_everyday_paraphrases(command, task):
@@ -159,9 +159,10 @@ def test_rule_based_understands_everyday_paraphrases(command, task):
 
 @pytest.mark.parametrize("command, why", [
     ("Fold the jacket", "jacket"), ("Iron the shirt", "iron"), ("Hello there", "does not ask for a fold"),
-    ("Fold the towel", "which towel fold"), ("Fold the towel in half", "needs a direction"),
-    ("Fold the shirt and the pants", "one garment"), ("Fold the towel once", "say which fold"),
-    ("Fold the sleeves of the towel in", "no sleeves"), ("Fold the trousers into a triangle", "not folded that way"),
+    ("Fold the napkin in thirds", "thirds is not supported"), ("fold the rag into a crane", "crane"),
+    ("Fold the shirt and the pants", "one garment"), ("fold the cloth four times", "at most twice"),
+    ("Fold the sleeves of the towel in", "no sleeves"),
+    ("Fold the trousers into a triangle", "trousers cannot be folded into a triangle"),
 ])
 def test_rule_based_refuses_what_it_cannot_do(command, why):
     with pytest.raises(PlanError) as info:
@@ -171,6 +172,20 @@ def test_rule_based_refuses_what_it_cannot_do(command, why):
     for t in TASKS.values():  # the refusal lists what it can do
         assert t.title in msg
     assert info.value.model_text.startswith(planner.REFUSAL_PREFIX)
+
+
+def test_plan_is_a_list_with_the_notes_of_its_answer():
+    text = ("Reasoning: in half, no direction said.\nNote: folding from left to right\nPlan:\n"
+            "1. Grasp the left edge of the towel and place it to the right edge")
+    got = parse_plan(text)
+    assert isinstance(got, planner.Plan) and isinstance(got, list)
+    assert got == ["Grasp the left edge of the towel and place it to the right edge"]
+    assert got.notes == ["folding from left to right"]
+    assert parse_plan(text.replace("Note: folding from left to right\n", "")).notes == []
+    assert plan("Fold the napkin in half").notes == ["folding from left to right"]
+    assert plan("Fold the napkin in half from top to bottom").notes == []
+    assert "Note: folding from left to right" in rule_based(build_prompt("Fold the napkin in half"))
+    assert "Count words decide how many folds" in build_prompt("x")[0]["content"]
 
 
 def test_scene_names_the_garment_when_the_command_does_not():
@@ -251,7 +266,11 @@ def test_cli_plan_list_json_and_errors(capsys, monkeypatch):
     lines = capsys.readouterr().out.strip().splitlines()
     assert lines == [f"{t}\t{c}" for t, c in language.commands("all")]
     assert cli_main(["plan", "fold the jeans", "--json"]) == 0
-    assert json.loads(capsys.readouterr().out) == {"command": "fold the jeans", "plan": task_subtasks("TF")}
+    assert json.loads(capsys.readouterr().out) == {"command": "fold the jeans", "plan": task_subtasks("TF"), "notes": []}
+    assert cli_main(["plan", "fold the jeans in half"]) == 0
+    assert capsys.readouterr().out.splitlines() == [
+        "Note: folding from left to right", "1. Grasp the left waist of the trousers and place it to the right waist",
+        "2. Grasp the left leg of the trousers and place it to the right leg"]
     assert cli_main(["plan", "Fold the jacket"]) == 2
     captured = capsys.readouterr()
     assert captured.out == "" and "jacket" in captured.err and "I can do" in captured.err

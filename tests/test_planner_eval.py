@@ -1,6 +1,7 @@
 """Planning success verified in simulation (table IV in miniature): the rule-based planner's measured
-score on the seen, unseen and open splits, the verifier tells right plans from wrong ones (equivalent
-plans count), the open commands list, the JSON-lines files and the command line."""
+score on the seen, unseen, open and everyday splits, the verifier tells right plans from wrong ones
+(equivalent plans count), the open and everyday commands lists, the JSON-lines files and the command
+line."""
 from __future__ import annotations
 
 import json
@@ -11,15 +12,19 @@ from t2f_lite.commands.main import main as cli_main
 from t2f_lite.data import language
 from t2f_lite.data.tasks import TASKS, SubTask
 from t2f_lite.experiments.planner_eval import (
+    EVERYDAY_KINDS,
     OPEN_KINDS,
     evaluate_planner,
+    everyday_table,
     final_state,
     grade_commands,
+    grade_everyday,
     grade_open,
     ground,
     markdown,
     open_table,
     read_commands,
+    read_everyday_commands,
     read_open_commands,
     verify_plan,
 )
@@ -30,13 +35,15 @@ from t2f_lite.sim.metrics import SUCCESS_MPD_M, mpd
 
 def test_rule_based_meets_the_target():
     result = evaluate_planner()
-    assert list(result) == ["seen", "unseen", "open"]
+    assert list(result) == ["seen", "unseen", "open", "everyday"]
     for split in ("seen", "unseen"):
         assert list(result[split]) == [*TASKS, "avg"]
     assert list(result["open"]) == [*OPEN_KINDS, *GARMENT_KINDS, "none", "avg"]
+    assert list(result["everyday"]) == [*EVERYDAY_KINDS, *GARMENT_KINDS, "none", "avg"]
     assert result["seen"]["avg"] == 100.0
     assert result["unseen"]["avg"] >= 95.0
     assert result["open"]["avg"] >= 95.0
+    assert result["everyday"]["avg"] >= 95.0
 
 
 def test_ground_is_the_oracle_grounding():
@@ -110,9 +117,11 @@ def test_cli(tmp_path, capsys):
     assert cli_main(["eval-planner", "--json"]) == 0
     result = json.loads(capsys.readouterr().out)
     assert result["seen"]["avg"] == 100.0 and result["unseen"]["avg"] >= 95.0
-    assert result["open"]["avg"] >= 95.0
+    assert result["open"]["avg"] >= 95.0 and result["everyday"]["avg"] >= 95.0
     assert cli_main(["eval-planner"]) == 0
-    assert "| open | " in capsys.readouterr().out
+    table = capsys.readouterr().out
+    assert "| open | " in table and "| everyday | " in table
+    assert max(line.count("|") - 1 for line in table.splitlines()) <= 13  # the open row: 12 columns
     f = tmp_path / "c.jsonl"
     f.write_text('{"command": "fold the jeans", "task": "TF"}\n{"command": "Fold the jacket", "task": "TSF"}\n')
     assert cli_main(["eval-planner", "--commands", str(f), "--json"]) == 0
@@ -187,3 +196,65 @@ def test_read_open_commands_errors(tmp_path):
             read_open_commands(f)
     with pytest.raises(ValueError, match="not found"):
         read_open_commands(tmp_path / "missing.jsonl")
+
+
+# --- the everyday split ---------------------------------------------------------------------------
+
+def test_the_everyday_list():
+    rows = read_everyday_commands()
+    assert len(rows) >= 80 and len({r["command"].lower() for r in rows}) == len(rows)
+    for kind in EVERYDAY_KINDS:
+        assert sum(r["kind"] == kind for r in rows) >= 4, kind
+    for g in GARMENT_KINDS:
+        assert sum(r["garment"] == g and r["plan"] is not None for r in rows) >= 12, g
+    known = {c.lower() for _, c in language.commands("all")} | {r["command"].lower() for r in read_open_commands()}
+    new = [r for r in rows if r["command"].lower() not in known]
+    assert len(new) >= 0.85 * len(rows)  # written as people say them: a few are the tasks' own phrasings
+    for r in rows:
+        assert (r["plan"] is None) == (r["kind"] == "refuse"), r["command"]
+        assert r["plan"] is not None or r["names"], r["command"]
+
+
+def test_everyday_scoring_counts_the_meant_and_accepted_plans_the_note_and_the_reason():
+    row = {"command": "Fold the towel in half", "garment": "towel", "kind": "one", "note": True,
+           "plan": [("left_middle", "right_middle")], "accept": [[("top_middle", "bottom_middle")]]}
+    refuse = {"command": "Fold the towel into thirds", "garment": "towel", "kind": "refuse", "plan": None,
+              "names": "third"}
+
+    def answering(steps, notes):
+        return lambda messages: planner.format_answer(
+            "as told", [language.instruction(p, q, "towel") for p, q in steps], notes)
+    for steps, notes, ok in [([("left_middle", "right_middle")], ["folding from left to right"], True),
+                             ([("top_left", "top_right")], ["folding from left to right"], True),  # same state
+                             ([("top_middle", "bottom_middle")], ["folding from top to bottom"], True),  # accepted
+                             ([("left_middle", "right_middle")], [], False),  # the choice not said
+                             ([("top_left", "bottom_right")], ["a triangle"], False)]:  # another fold
+        rec = grade_everyday([row, refuse], backend=answering(steps, notes))
+        assert rec[0]["ok"] is ok, (steps, notes, rec[0])
+        assert rec[0]["notes"] == notes
+        assert rec[1]["ok"] is False and "should be refused" in rec[1]["error"]
+    why = grade_everyday([row, refuse], backend=lambda messages: "CANNOT: I do not fold in thirds")
+    assert [r["ok"] for r in why] == [False, True]
+    vague = grade_everyday([refuse], backend=lambda messages: "CANNOT: no")[0]
+    assert not vague["ok"] and "does not name 'third'" in vague["error"]
+    assert everyday_table(why) == {"one": 0.0, "refuse": 100.0, "towel": 50.0, "avg": 50.0}
+
+
+def test_everyday_failures_are_listed_by_command():
+    records = grade_everyday(read_everyday_commands())
+    failed = [(r["command"], r["error"]) for r in records if not r["ok"]]
+    assert not failed, failed
+    assert "| everyday |" in markdown({"everyday": everyday_table(records)})
+
+
+def test_read_everyday_commands_errors(tmp_path):
+    f = tmp_path / "everyday.jsonl"
+    for body, needle in [('{"command": "x", "garment": "towel", "kind": "odd", "plan": null}', "kind"),
+                         ('{"command": "x", "garment": "towel", "kind": "one", "plan": null}', "refuse"),
+                         ('{"command": "x", "garment": "towel", "kind": "refuse", "plan": null}', "names"),
+                         ('{"command": "x", "garment": "towel", "kind": "one", "plan": [["centre", "top_left"]], '
+                          '"accept": [[["left_leg", "centre"]]]}', "not a \\[pick, place\\] pair"),
+                         ("", "holds no everyday commands")]:
+        f.write_text(body + "\n")
+        with pytest.raises(ValueError, match=needle):
+            read_everyday_commands(f)

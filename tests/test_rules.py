@@ -1,17 +1,23 @@
 """The offline planner's grammar (section III-B; planning/grammar.py, planning/rules.py): every
 construction the rules compose, on development sentences written for these tests (the open list of
 experiments/open_commands.jsonl is the test set and is not used here), plural parts, sequences,
-refusals and their messages, the garment implied by its parts, and that a command naming parts is
-never replaced by a task's canned plan."""
+refusals and their messages, the garment implied by its parts, that a command naming parts is
+never replaced by a task's canned plan, and the whole folds of commands that name no part: count
+words, task names, stated defaults with their notes, figure 2 (the everyday list of
+experiments/everyday_commands.jsonl is a test set too and is not used here)."""
 from __future__ import annotations
 
+import numpy as np
 import pytest
 
 from t2f_lite.data import language
-from t2f_lite.data.tasks import TASKS
+from t2f_lite.data.tasks import TASKS, SubTask, Task, run_oracle
+from t2f_lite.experiments.planner_eval import final_state
 from t2f_lite.planning import grammar
 from t2f_lite.planning.planner import PlanError, build_prompt, describe_scene, plan, rule_based, task_subtasks
+from t2f_lite.sim.cloth import keypoint_xy, make_garment
 from t2f_lite.sim.garments import GARMENT_KINDS, keypoint_names
+from t2f_lite.sim.metrics import SUCCESS_MPD_M, mpd
 
 
 def steps(command: str, scene: str | None = None) -> list[tuple[str, str]]:
@@ -47,7 +53,7 @@ def refusal(command: str) -> str:
     ("bring the bottom half of the shirt up to the top", [("bottom_middle", "collar")]),
     ("fold the upper edge of the towel down to the centre", [("top_middle", "centre")]),
     ("fold the tee shirt in half from right to left", [("right_sleeve", "left_sleeve")]),
-    ("fold the jeans in half, left over right", [("left_leg", "right_leg")]),
+    ("fold the jeans in half, left over right", [("left_waist", "right_waist"), ("left_leg", "right_leg")]),
     ("fold the slacks in half from the bottom up", [("right_leg", "right_waist"), ("left_leg", "left_waist")]),
     ("fold the pants in half from top to bottom", [("left_waist", "left_leg"), ("right_waist", "right_leg")]),
     ("fold the trousers from the top down", [("left_waist", "left_leg"), ("right_waist", "right_leg")]),
@@ -92,9 +98,19 @@ def test_the_papers_examples():
     # section I: "Fold the sleeve towards the inner of the T-Shirt" -> both sleeves in
     assert steps("Fold the sleeve towards the inner of the T-Shirt") == [("right_sleeve", "centre"),
                                                                          ("left_sleeve", "centre")]
-    # figure 2: "Fold the Trousers in half from left to right" (one step already folds the left half
-    # over; the paper's second step, the left leg onto the right leg, moves nothing in the simulator)
-    assert steps("Fold the Trousers in half from left to right") == [("left_leg", "right_leg")]
+    # figure 2: "Fold the Trousers in half from left to right" -> two atomic actions, the left waist
+    # onto the right waist, then the left leg onto the right leg; the expert executing them lays the
+    # left half of the trousers onto the right half (the same final state as the trousers fold's first
+    # step; in this simulator the waist step already carries the leg along)
+    fig2 = steps("Fold the Trousers in half from left to right")
+    assert fig2 == [("left_waist", "right_waist"), ("left_leg", "right_leg")]
+    states = run_oracle(Task("fig2", "trousers", "figure 2", ()), cloth=make_garment("trousers", 0),
+                        steps=tuple(SubTask(p, q) for p, q in fig2))
+    first, last = states[0], states[-1]
+    for left, right in [("left_waist", "right_waist"), ("left_leg", "right_leg")]:
+        assert np.linalg.norm(keypoint_xy(last, left) - keypoint_xy(last, right)) < 0.01
+        assert np.linalg.norm(keypoint_xy(last, right) - keypoint_xy(first, right)) < 0.01  # the right half stays
+    assert mpd(final_state("trousers", fig2), final_state("trousers", [("left_leg", "right_leg")])) < SUCCESS_MPD_M
 
 
 def test_garment_from_its_parts_or_the_scene():
@@ -102,7 +118,8 @@ def test_garment_from_its_parts_or_the_scene():
     assert steps("Fold both legs up to the waist") == [("left_leg", "left_waist"), ("right_leg", "right_waist")]
     assert grammar.detect_garment("fold both sleeves in") == "tshirt"
     assert grammar.detect_garment("bring the bottom left corner to the centre") is None  # towel or T-shirt
-    assert steps("fold it in half from left to right", scene=describe_scene("trousers")) == [("left_leg", "right_leg")]
+    assert steps("fold it in half from left to right", scene=describe_scene("trousers")) == [
+        ("left_waist", "right_waist"), ("left_leg", "right_leg")]
     assert steps("fold the bottom up", scene=describe_scene("tshirt")) == [("bottom_middle", "collar")]
     # parts of both a towel and a T-shirt, no garment named: the first garment that has them, said so
     text = planner_text("fold the bottom left corner to the centre")
@@ -130,8 +147,12 @@ def test_whole_tasks_stay_macros_and_mixed_commands_use_them_only_when_they_agre
         assert plan(command) == task_subtasks(task), command
     assert plan("Fold the jeans in half from left to right, then fold them in half again") == task_subtasks("TF")
     assert plan("fold the sleeves of the tee in and then fold it in half") == task_subtasks("TSF")
-    msg = refusal("Fold the left sleeve in, then fold it in half")  # TSF starts with the right sleeve
-    assert "'fold it in half' does not say which fold" in msg
+    # TSF starts with the right sleeve: not the task, but "fold it in half" the T-shirt's default way
+    got = plan("Fold the left sleeve in, then fold it in half")
+    assert steps("Fold the left sleeve in, then fold it in half") == [("left_sleeve", "centre"), ("bottom_middle", "collar")]
+    assert got.notes == ["'fold it in half': folding from bottom to top"]
+    msg = refusal("Fold the left sleeve in, then fold it into a triangle")
+    assert "'fold it into a triangle' does not say which fold" in msg
 
 
 @pytest.mark.parametrize("command, needles", [
@@ -149,7 +170,7 @@ def test_whole_tasks_stay_macros_and_mixed_commands_use_them_only_when_they_agre
     ("fold the bottom right corner of the towel onto the bottom right corner", ["onto itself"]),
     ("Fold the corner of the towel to the centre", ["could be any of", "say which"]),
     ("fold both corners of the towel in", ["has 4 of them here, not 2"]),
-    ("fold the left sleeve of the shirt", ["does not say where the left sleeve goes"]),
+    ("fold the left knee of the jeans", ["does not say where the left knee goes"]),
     ("fold the top left corner of the towel over", ["'over' does not say where the top left corner goes"]),
     ("fold the towel and the shirt in half", ["one garment at a time"]),
 ])
@@ -183,3 +204,77 @@ def test_clauses_split_at_connectives_not_inside_parts():
         ["fold", "it", "in", "half"], ["tuck", "the", "corners", "in"], ["fold", "it", "up"]]
     assert grammar.clauses("fold the towel in half, right over left") == [
         ["fold", "the", "towel", "in", "half", "right", "over", "left"]]
+
+
+# --- whole folds: commands that name no part --------------------------------------------------------
+
+DIAGONAL = [("top_left", "bottom_right")]
+HALF = {"towel": [("left_middle", "right_middle")], "tshirt": [("bottom_middle", "collar")],
+        "trousers": [("left_waist", "right_waist"), ("left_leg", "right_leg")]}
+
+
+def task_steps(task: str) -> list[tuple[str, str]]:
+    return [(s.pick, s.place) for s in TASKS[task].steps]
+
+
+@pytest.mark.parametrize("command, want", [
+    # one fold: "a triangle", "diagonally", "in half", "once"
+    ("fold the rag into one triangle", DIAGONAL), ("Could you fold the hanky diagonally", DIAGONAL),
+    ("fold the dishcloth in half along the diagonal", DIAGONAL), ("make the napkin a triangle", DIAGONAL),
+    ("fold the washcloth into a triangle just once", DIAGONAL), ("fold the napkin in half", HALF["towel"]),
+    ("fold the napkin once", HALF["towel"]), ("halve the rag one time", HALF["towel"]),
+    ("fold the tee in half", HALF["tshirt"]), ("fold the joggers in half", HALF["trousers"]),
+    ("fold the chinos just once", HALF["trousers"]),
+    # two folds: "twice", "quarters", "a small triangle", "again"
+    ("fold the hanky into a tiny triangle", task_steps("DTF")), ("fold the rag diagonally two times", task_steps("DTF")),
+    ("fold the napkin into a triangle and then fold it once more", task_steps("DTF")),
+    ("fold the dishcloth into fourths", task_steps("DSF")), ("fold the napkin in half, then again", task_steps("DSF")),
+    ("fold the sweatpants in half twice", task_steps("TF")), ("fold the chinos into quarters", task_steps("TF")),
+    ("fold the polo in half twice", [("bottom_middle", "collar"), ("left_sleeve", "right_sleeve")]),
+    ("fold the napkin in half from right to left twice", [("right_middle", "left_middle"), ("bottom_middle", "top_middle")]),
+    # a task by its name, or a phrasing only that task fits
+    ("please do the shirt fold", task_steps("TSF")), ("the jeans fold please", task_steps("TF")),
+    ("do a double triangle fold on the rag", task_steps("DTF")), ("fold the jersey", task_steps("TSF")),
+    ("fold my sweatpants", task_steps("TF")), ("fold the polo in thirds", task_steps("TSF")),
+    # directions said in other ways, and lengthwise / crosswise
+    ("fold the hanky in half from the right", [("right_middle", "left_middle")]),
+    ("fold the chinos in half from the right", [("right_waist", "left_waist"), ("right_leg", "left_leg")]),
+    ("fold the joggers in half crossways", [("right_leg", "right_waist"), ("left_leg", "left_waist")]),
+    ("fold the chinos lengthways", HALF["trousers"]),
+])
+def test_count_words_tasks_and_directions(command, want):
+    assert steps(command) == want
+
+
+@pytest.mark.parametrize("command, notes", [
+    ("fold the napkin in half", ["folding from left to right"]),
+    ("fold the tee in half", ["folding from bottom to top"]),
+    ("fold the joggers in half", ["folding from left to right"]),
+    ("fold the hanky diagonally", ["folding the top left corner onto the bottom right corner"]),
+    ("fold the chinos lengthways", ["folding lengthwise, from left to right"]),
+    ("fold the polo in half twice", ["folding from bottom to top", "then folding from left to right"]),
+    ("fold the dishcloth", ["folding it in half twice (the double straight fold)"]),
+    ("fold both sleeves of the jersey", ["folding the right sleeve and the left sleeve in to the centre"]),
+    ("fold the napkin in half from top to bottom", []), ("fold the jersey", []),
+    ("Fold the Trousers in half from left to right", []),
+])
+def test_a_choice_left_open_is_made_and_said(command, notes):
+    got = plan(command)
+    assert got.notes == notes
+    assert all(f"Note: {n}" in rule_based(build_prompt(command)) for n in notes)
+
+
+@pytest.mark.parametrize("command, needles", [
+    ("fold the dishcloth in thirds", ["thirds is not supported", "between named parts"]),
+    ("fold the chinos into three", ["thirds is not supported"]),
+    ("fold the tee diagonally", ["a T-shirt cannot be folded into a triangle"]),
+    ("fold the rag into a paper plane", ["I do not know a fold that makes a paper"]),
+    ("fold the napkin five times", ["at most twice"]),
+    ("fold it in half", ["does not say which garment"]),
+    ("do the double triangle fold on the shirt", ["the double triangle fold is a fold of a towel, not of a T-shirt"]),
+    ("fold the left knee of the jeans onto the right knee twice", ["folded a second time would not move"]),
+])
+def test_refuses_only_what_cannot_be_folded_naming_why(command, needles):
+    msg = refusal(command)
+    for needle in needles:
+        assert needle in msg, (needle, msg)

@@ -14,14 +14,16 @@ from t2f_lite.planning.planner import PlanError, plan
 def main(argv: list[str]) -> int:
     """`python -m t2f_lite plan "COMMAND" [--backend rule|http] [--json]` | `plan --list`.
 
-    Prints the numbered sub-tasks (or one JSON object); exit code 2 when no valid plan comes back.
+    Prints the choices the planner made where the command left them open ("Note: folding from left
+    to right", Plan.notes), then the numbered sub-tasks; or one JSON object {"command", "plan",
+    "notes"}; exit code 2 when no valid plan comes back.
     """
     parser = argparse.ArgumentParser(prog="python -m t2f_lite plan",
                                      description="Decompose a high-level command into sub-tasks (section III-B).")
     parser.add_argument("command", nargs="?", help='e.g. "Fold the T-shirt in thirds"')
     parser.add_argument("--list", action="store_true", help="print the known commands as TASK<TAB>command")
     parser.add_argument("--scene", default=None, help="the scene text (default: from the command's garment)")
-    parser.add_argument("--json", action="store_true", help='print {"command": ..., "plan": [...]}')
+    parser.add_argument("--json", action="store_true", help='print {"command": ..., "plan": [...], "notes": [...]}')
     add_backend_arguments(parser)
     args = parser.parse_args(argv)
     if args.list:
@@ -41,8 +43,10 @@ def main(argv: list[str]) -> int:
         print(f"error: {exc}", file=sys.stderr)
         return 2
     if args.json:
-        print(json.dumps({"command": args.command, "plan": subtasks}))
+        print(json.dumps({"command": args.command, "plan": list(subtasks), "notes": subtasks.notes}))
     else:
+        for note in subtasks.notes:
+            print(f"Note: {note}")
         for i, s in enumerate(subtasks, 1):
             print(f"{i}. {s}")
     return 0

@@ -113,13 +113,15 @@ def evaluate_planner(backend: Backend | None = None, commands: Sequence | None =
     """Table IV in miniature: planning success (percent) per task, verified in simulation.
 
     commands None: the project's own phrasings, {"seen": {"DSF": .., ..., "avg": ..}, "unseen": {...}}
-    (language.COMMANDS), and "open": the open commands (open_table). commands given: (task, command)
+    (language.COMMANDS), "open": the open commands (open_table) and "everyday": the everyday
+    commands (everyday_table). commands given: (task, command)
     pairs or {"command", "task"} dicts -> {"all": {...}}.
     """
     if commands is None:
         result = {split: success_table(grade_commands(language.commands(split), backend, seeds))
                   for split in ("seen", "unseen")}
         result["open"] = open_table(grade_open(read_open_commands(), backend, seeds))
+        result["everyday"] = everyday_table(grade_everyday(read_everyday_commands(), backend, seeds))
         return result
     return {"all": success_table(grade_commands(_pairs(commands), backend, seeds))}
 
@@ -189,11 +191,17 @@ def _table(rows: dict, cols: list[str], first: str) -> list[str]:
 def markdown(result: dict) -> str:
     """The result of evaluate_planner as markdown: a table of the task splits (columns: tasks + avg),
     then the open split's (columns: kinds, garments, avg)."""
-    tasks = {k: v for k, v in result.items() if k != "open"}
+    tasks = {k: v for k, v in result.items() if k not in ("open", "everyday")}
     cols = [t for t in [*TASKS, "avg"] if any(t in row for row in tasks.values())]
     lines = _table(tasks, cols, "split") if tasks else []
     if "open" in result:
         lines += ([""] if lines else []) + _table({"open": result["open"]}, list(result["open"]), "split")
+    if "everyday" in result:
+        row = result["everyday"]
+        for part in (["one", "two", "direction", "part", "task", "default", "refuse"],
+                     ["towel", "tshirt", "trousers", "none", "avg"]):  # at most 8 columns a table
+            cols = [c for c in part if c in row]
+            lines += [""] + _table({"everyday": row}, cols, "split")
     return "\n".join(lines)
 
 
@@ -300,3 +308,95 @@ def open_table(records: Sequence[dict]) -> dict:
     return table
 
 
+
+
+# --------------------------------------------------------------------------------------------------
+# the everyday split
+
+EVERYDAY_COMMANDS = Path(__file__).with_name("everyday_commands.jsonl")
+EVERYDAY_KINDS = ("one", "two", "direction", "part", "task", "default", "refuse")
+
+
+def read_everyday_commands(path: str | Path = EVERYDAY_COMMANDS) -> list[dict]:
+    """The everyday commands of a JSON-lines file (default: the project's list, EVERYDAY_COMMANDS):
+    short commands as a person says them to a folding robot, each with what the person means.
+
+    Each line: {"command": str, "garment": "towel" | "tshirt" | "trousers" | null, "kind": one of
+    EVERYDAY_KINDS, "plan": [[pick, place], ...] (the plan meant) or null (refuse it), optional
+    "accept": other plans the person would accept as well (a sensible choice among several),
+    "note": true when the plan must say the choice it made (Plan.notes), "names": a word the
+    refusal's reason must contain, "why"}. Raises ValueError naming the file and line of the first
+    bad entry."""
+    rows = []
+    for where, row in json_lines(path, "everyday commands"):
+        if not isinstance(row, dict) or not isinstance(row.get("command"), str) or not row["command"].strip():
+            raise ValueError(f"{where}: expected an object with a non-empty \"command\"")
+        if row.get("kind") not in EVERYDAY_KINDS:
+            raise ValueError(f"{where}: \"kind\" must be one of {', '.join(EVERYDAY_KINDS)}, got {row.get('kind')!r}")
+        if row.get("garment") is not None and row["garment"] not in GARMENT_KINDS:
+            raise ValueError(f"{where}: \"garment\" must be one of {', '.join(GARMENT_KINDS)} or null")
+        if (row.get("plan") is None) != (row["kind"] == "refuse"):
+            raise ValueError(f"{where}: a command of kind \"refuse\" has \"plan\": null, any other a plan")
+        if row.get("plan") is not None:
+            if row.get("garment") is None:
+                raise ValueError(f"{where}: a command with a plan needs its \"garment\"")
+            row["plan"] = _check_steps(row["plan"], row["garment"], where)
+            row["accept"] = [_check_steps(a, row["garment"], where) for a in row.get("accept", [])]
+        elif not isinstance(row.get("names"), str) or not row["names"].strip():
+            raise ValueError(f"{where}: a command to refuse needs \"names\", a word its reason must contain")
+        rows.append(row)
+    if not rows:
+        raise ValueError(f"{path} holds no everyday commands")
+    return rows
+
+
+def grade_everyday(rows: Sequence[dict], backend: Backend | None = None, seeds: Sequence[int] = (0,)) -> list[dict]:
+    """One record per (everyday command, seed): {"command", "kind", "garment", "seed", "plan",
+    "notes", "ok", "mpd", "error"}. A command with a plan is ok when the plan made for it, run by
+    the expert from make_garment(garment, seed), ends within SUCCESS_MPD_M of the plan meant or of
+    one the person would accept (mpd: the nearest), and, where the row asks for it, the plan says
+    the choice it made (a note); a command to refuse is ok when the planner refuses it with a reason
+    that names row["names"]."""
+    backend = rule_based if backend is None else backend
+    records = []
+    for row in rows:
+        try:
+            subtasks, error = plan(row["command"], backend=backend), ""
+        except PlanError as exc:
+            subtasks, error = None, str(exc)
+        notes = list(getattr(subtasks, "notes", []))
+        for seed in seeds:
+            rec = {"command": row["command"], "kind": row["kind"], "garment": row.get("garment"),
+                   "seed": int(seed), "plan": subtasks, "notes": notes, "ok": False, "mpd": None,
+                   "error": error}
+            if row.get("plan") is None:
+                named = subtasks is None and row["names"].lower() in error.lower()
+                rec["ok"] = named
+                rec["error"] = ("" if named else "planned a command that should be refused" if subtasks
+                                else f"the refusal does not name {row['names']!r}: {error}")
+            elif subtasks is not None:
+                try:
+                    steps = [(s.pick, s.place) for s in ground(subtasks, row["garment"])]
+                except ValueError as exc:
+                    rec["error"] = f"cannot ground the plan on a {row['garment']}: {exc}"
+                else:
+                    made = final_state(row["garment"], steps, seed)
+                    d = min(mpd(made, final_state(row["garment"], p, seed)) for p in [row["plan"], *row["accept"]])
+                    noted = bool(notes) or not row.get("note")
+                    rec.update(ok=bool(d < SUCCESS_MPD_M) and noted, mpd=d,
+                               error="" if noted else "the plan does not say the choice it made (no note)")
+            records.append(rec)
+    return records
+
+
+def everyday_table(records: Sequence[dict]) -> dict:
+    """Everyday-split success in percent per kind (EVERYDAY_KINDS), per garment ("none") and "avg"."""
+    table = {}
+    groups = [(k, lambda r, k=k: r["kind"] == k) for k in EVERYDAY_KINDS]
+    groups += [(g, lambda r, g=g: r["garment"] == g) for g in GARMENT_KINDS]
+    groups += [("none", lambda r: r["garment"] is None), ("avg", lambda r: True)]
+    for name, member in groups:
+        rows = [r for r in records if member(r)]
+        if rows:
+            table[name] = round(100.0 * sum(r["ok"] for r in rows) / len(rows), 2)
+    return table

@@ -46,6 +46,17 @@ from t2f_lite.sim.garments import GARMENT_KINDS, keypoint_names
 Backend = Callable[[list], str]
 
 
+class Plan(list):
+    """The sub-task instructions of a plan (a list of str), with `.notes`: the choices the planner
+    made where the command left them open ("folding from left to right"), one sentence each, from
+    the answer's "Note:" lines; [] when the command said everything. A caller that acts on the plan
+    (the demo) prints them before moving."""
+
+    def __init__(self, subtasks: Sequence[str] = (), notes: Sequence[str] = ()):
+        super().__init__(subtasks)
+        self.notes = list(notes)
+
+
 class PlanError(ValueError):
     """The planner could not produce a valid plan. `.model_text`: the model's (last) answer;
     `.refused`: True when the model declined the command (no retry helps then)."""
@@ -164,6 +175,7 @@ _FENCE_RE = re.compile(r"```[a-zA-Z0-9_-]*\s*\n?(.*?)```", re.S)
 _MARKER_RE = re.compile(r"^[ \t#>*_]*(?:final[ \t]+|the[ \t]+)?(?:plan|sub-?tasks|steps)[ \t*_]*:[ \t*_]*(.*)$",
                         re.I | re.M)
 _ITEM_RE = re.compile(r"^\s*(?:\d+\s*[.):]|[-*\u2022+]|step\s+\d+\s*[.):]?)\s+(.*\S)\s*$", re.I)
+_NOTE_RE = re.compile(r"^[ \t]*[*_]*(?:note|chosen|assumption)[*_]*\s*:\s*(.*\S)\s*$", re.I | re.M)
 _REFUSAL_RE = re.compile(r"^[ \t]*[*_]*(?:CANNOT|REFUSE[D]?)[*_]*\s*:\s*(.*)$", re.I | re.M)
 _LEAD_RE = re.compile(r"^(?:(?:first|then|next|after that|afterwards|finally|lastly|and then|now|"
                       r"second|third|fourth)\s*,?\s+)+", re.I)
@@ -234,12 +246,13 @@ def extract_subtasks(text: str) -> list[str]:
     return [s for s in sentences if _VERB_RE.match(s) and re.search(r"\band\b", s, re.I)]
 
 
-def parse_plan(text: str, garment: str | None = None) -> list[str]:
+def parse_plan(text: str, garment: str | None = None) -> Plan:
     """Section III-B: the sub-tasks of a model's answer, validated and normalised.
 
     Every extracted sub-task must follow the primitive grammar and name parts of the garment
     (`garment`, or the one the sub-tasks name, the same in all); each is returned as the canonical
-    instruction language.instruction(pick, place, garment). Raises PlanError (carrying the text):
+    instruction language.instruction(pick, place, garment), in a Plan whose .notes are the answer's
+    "Note: ..." lines (before its plan). Raises PlanError (carrying the text):
     a refusal ("CANNOT: ..."), no sub-tasks, too many, or the first invalid one and why.
     """
     if not isinstance(text, str):
@@ -264,15 +277,18 @@ def parse_plan(text: str, garment: str | None = None) -> list[str]:
         except ValueError as exc:
             raise PlanError(f"sub-task {i} is not valid: {exc}", model_text=text) from None
         out.append(language.instruction(pick, place, kind))
-    return out
+    plan_at = list(_MARKER_RE.finditer(text))
+    head = text[:plan_at[-1].start()] if plan_at else text
+    return Plan(out, [m.group(1).strip() for m in _NOTE_RE.finditer(head)])
 
 
 # --------------------------------------------------------------------------------------------------
 # planning with retries
 
 def plan(command: str, scene: str | None = None, backend: Backend | None = None,
-         retries: int = 2) -> list[str]:
-    """Algorithm 1, line 2: L = M_T(p, L_q). The canonical sub-task instructions of a command.
+         retries: int = 2) -> Plan:
+    """Algorithm 1, line 2: L = M_T(p, L_q). The canonical sub-task instructions of a command, a
+    Plan (a list of str) whose .notes say the choices made where the command left one open.
 
     backend(messages) -> text (default: rule_based). An answer that fails parse_plan is sent back to
     the model with the error stated (an assistant + a user message), at most `retries` times; then

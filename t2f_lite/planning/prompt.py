@@ -44,6 +44,8 @@ PRIMITIVES = ("The robot has three primitives, always used together as one pick-
 OUTPUT_FORMAT = ("Answer in exactly this format:\n"
                  "Reasoning: <one short paragraph: which fold the command asks for, which parts must "
                  "move where, and in which order>\n"
+                 "Note: <only where the command leaves a choice open, e.g. which way to fold in half: "
+                 "the sensible choice you made, e.g. 'folding from left to right'; one line per choice>\n"
                  "Plan:\n"
                  "1. Grasp the <part> of the <garment> and place it to the <part>\n"
                  "2. ...\n"
@@ -52,7 +54,9 @@ OUTPUT_FORMAT = ("Answer in exactly this format:\n"
                  f"answer with one line instead: {REFUSAL_PREFIX} <why>.")
 
 COT = ("Think step by step: first reason about the final folded shape the command describes and the "
-       "folds that produce it, then write one sub-task per fold.")
+       "folds that produce it, then write one sub-task per fold. Count words decide how many folds: "
+       "'a triangle', 'diagonally', 'in half' and 'once' mean one fold; 'twice', 'quarters', 'a small "
+       "triangle' and 'again' mean two. Refuse only what cannot be folded, and say why.")
 
 # why each task's plan is what it is: the reasoning of the in-context examples and of rule_based
 REASONING = {
@@ -95,9 +99,10 @@ def task_subtasks(task: str) -> list[str]:
     return [language.instruction(s.pick, s.place, t.garment) for s in t.steps]
 
 
-def format_answer(reasoning: str, subtasks: Sequence[str]) -> str:
-    """The output format the prompt asks for: 'Reasoning: ...' then a numbered 'Plan:' block."""
-    lines = [f"Reasoning: {reasoning}", "Plan:"]
+def format_answer(reasoning: str, subtasks: Sequence[str], notes: Sequence[str] = ()) -> str:
+    """The output format the prompt asks for: 'Reasoning: ...', a 'Note: ...' line per choice the
+    planner made where the command left one open, then a numbered 'Plan:' block."""
+    lines = [f"Reasoning: {reasoning}", *(f"Note: {n}" for n in notes), "Plan:"]
     lines += [f"{i}. {s}" for i, s in enumerate(subtasks, 1)]
     return "\n".join(lines)
 

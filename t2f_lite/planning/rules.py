@@ -27,7 +27,7 @@ from t2f_lite.data.tasks import TASKS
 from t2f_lite.planning import grammar
 from t2f_lite.planning.grammar import Part, PartError
 from t2f_lite.planning.prompt import MAX_SUBTASKS, REASONING, REFUSAL_PREFIX, Messages, format_answer
-from t2f_lite.sim.garments import GARMENT_KINDS
+from t2f_lite.sim.garments import GARMENT_KINDS, keypoint_names
 
 CAN_DO = ("fold any named part onto another ('fold the left sleeve of the T-shirt to the centre', "
           "'bring both legs of the trousers up to the waist'), fold in half in a direction ('fold the "
@@ -92,8 +92,16 @@ def parse_clause(words: Sequence[str]) -> Clause:
         out.vague |= c.kind in ("verb", "half", "shape", "vague", "adverb", "garment")
         previous = c.kind
     out.folds = [f for f in out.folds if f.pick != "ref" or f.place is not None or f.adverb]
+    halving = "from" in words or any(c.kind == "half" for c in grammar.chunks(words))
+    for f in out.folds:  # "in half from the top": the top onto the bottom
+        side = _side(f.pick)
+        if halving and side and f.place is None and f.adverb is None:
+            f.place = Part((frozenset({_ACROSS[side]}),), None, False, None, _ACROSS[side])
     out.vague = out.vague and not out.folds
     return out
+
+
+_ACROSS = {"left": "right", "right": "left", "top": "bottom", "bottom": "top"}
 
 
 def _check_words(command: str) -> None:
@@ -168,12 +176,43 @@ def _refs_to_garment(clauses: list[Clause]) -> None:
             cl.folds, cl.vague = keep, not keep
 
 
-def compose(clauses: list[Clause], garment: str) -> list[tuple[int, str, str]]:
-    """The (clause index, pick, place) steps of the folds named, in the order said; a plural pick is
-    one step per part. Raises PartError (a part the garment does not have) or Refusal."""
+def _side(part: object) -> str | None:
+    """The one side a bare side phrase names ("left", "the left half", "the left side"), else None."""
+    if not isinstance(part, Part) or part.noun not in (None, "side") or len(part.groups) != 1:
+        return None
+    return next(iter(part.groups[0])) if len(part.groups[0]) == 1 else None
+
+
+def _ends(fold: Fold, garment: str) -> list[tuple[str, str]] | None:
+    """Figure 2: a fold of one side onto the other ("in half from left to right") moves the point at
+    the middle of that side (COMPASS) onto the other side's; when the garment has no point there (the
+    left side of trousers runs from the left waist to the left leg's hem), it moves the side's two
+    ends, top first: the left waist onto the right waist, then the left leg onto the right leg."""
+    a, b = _side(fold.pick), _side(fold.place)
+    if not (a and b and {a, b} == {"left", "right"}):
+        return None
+    compass = grammar.COMPASS[garment]
+    if compass[(a,)] != compass.get(("bottom", a)):
+        return None
+    return [(compass[(e, a)], compass[(e, b)]) for e in ("top", "bottom")]
+
+
+# a part folded with no place said, where only one place makes sense: a sleeve folds in
+DEFAULT_PLACE = {"sleeve": "centre", "cuff": "centre"}
+
+
+def compose(clauses: list[Clause], garment: str, notes: list | None = None) -> list[tuple[int, str, str, bool]]:
+    """The (clause index, pick, place, companion) steps of the folds named, in the order said; a
+    plural pick is one step per part; companion: a step figure 2 adds to a fold of one side onto the
+    other (`_ends`, the waist before the leg). A default place chosen (DEFAULT_PLACE) is said in
+    `notes`. Raises PartError (a part the garment does not have) or Refusal."""
     steps = []
     for ci, f in _resolved_folds(clauses):
         picks = grammar.resolve(f.pick, garment)
+        ends = _ends(f, garment)
+        if ends:
+            steps += [(ci, p, q, i == 0) for i, (p, q) in enumerate(ends)]
+            continue
         one_to_many = isinstance(f.place, Part) and len(grammar.resolve(f.place, garment)) > 1
         no_mirror = f.place is None and f.adverb in ("up", "down") and not grammar.mirror(picks[0], garment, f.adverb)
         if len(picks) == 1 and (one_to_many or no_mirror):  # "the top down" of trousers: each side's waist
@@ -181,24 +220,30 @@ def compose(clauses: list[Clause], garment: str) -> list[tuple[int, str, str]]:
         if f.adverb == "together" and f.place is None:  # "fold the legs together": one onto the other
             if len(picks) != 2:
                 raise Refusal(f"'together' needs two parts, '{f.pick.text}' names {len(picks)}")
-            steps.append((ci, picks[0], picks[1]))
+            steps.append((ci, picks[0], picks[1], False))
             continue
+        if f.place is None and f.adverb is None and DEFAULT_PLACE.get(f.pick.noun) in keypoint_names(garment):
+            f = Fold(f.pick, None, "in")
+            if notes is not None:
+                said = " and ".join(f"the {language.canonical_part(p)}" for p in picks)
+                notes.append(f"folding {said} in to the centre")
         for i, pick in enumerate(picks):
             place = _place(f, pick, len(picks), i, garment)
             if place == pick:
                 raise Refusal(f"the {language.canonical_part(pick)} would go onto itself: nothing to fold")
-            steps.append((ci, pick, place))
+            steps.append((ci, pick, place, False))
     if len(steps) > MAX_SUBTASKS:
         raise Refusal(f"that is {len(steps)} folds; a plan has at most {MAX_SUBTASKS}")
     return steps
 
 
-def _with_task(clauses: list[Clause], steps: list[tuple[int, str, str]], garment: str) -> str | None:
+def _with_task(clauses: list[Clause], steps: list[tuple[int, str, str, bool]], garment: str) -> str | None:
     """The task whose plan is the steps named, with one more of its steps for each clause that names
-    no fold ("..., and then fold them again"); None if no task fits."""
+    no fold ("..., and then fold them again"); None if no task fits. A companion step (figure 2's
+    waist, `_ends`) is left out of the match: the task's own fold of the leg folds the same half."""
     wanted = []  # per clause: its steps, or None for a vague one
     for ci, cl in enumerate(clauses):
-        wanted.append(None if cl.vague else [(p, q) for c, p, q in steps if c == ci])
+        wanted.append(None if cl.vague else [(p, q) for c, p, q, extra in steps if c == ci and not extra])
     for name, t in TASKS.items():
         plan, i = [(s.pick, s.place) for s in t.steps], 0
         if t.garment != garment:
@@ -215,57 +260,166 @@ def _with_task(clauses: list[Clause], steps: list[tuple[int, str, str]], garment
 
 
 # --------------------------------------------------------------------------------------------------
-# the macros: commands that name a whole task (the phrasings of language.COMMANDS and kin)
+# whole folds: commands that name no part ("fold the towel into a triangle", "fold the trousers")
 
-_FOLD_WORDS = {"fold", "folds", "folded", "folding", "halve", "halved", "quarter", "quarters",
-               "tuck", "triangle", "diagonal", "diagonally"}
+# count words: how many folds a clause asks for ("a triangle", "in half", "once": one)
+_TWO = (r"\btwice\b", r"\b(?:two|2) times\b", r"\bquarters?\b", r"\bfourths?\b", r"\bin four\b",
+        r"\bsmall(?:er)?\b", r"\btiny\b", r"\bdouble\b", r"\btwo (?:\w+ )?folds\b",
+        r"\binto (?:a )?(?:\w+ )?square\b")  # a square folded into a square: in half twice
+_AGAIN = (r"\bagain\b", r"\bonce more\b", r"\bone more time\b")
+_REPEAT = (r"\btwice\b", r"\b(?:two|2) times\b", *_AGAIN)  # on a fold that names its parts: once more
+_MANY = (r"\b(?:three|four|five|six|3|4|5|6) times\b", r"\bthrice\b", r"\beighths?\b")
+_ONE = (r"\bonce\b", r"\bsingle\b", r"\bone time\b", r"\bjust one\b", r"\bone fold\b")
+_SIZES = ("small", "smaller", "tiny", "little", "big", "bigger", "large", "larger", "neat", "nice",
+          "simple", "perfect", "long", "narrow", "flat")
+# the shape a command names without naming a part, in the order tried
+SHAPES = {
+    "diagonal": (r"\btriangles?\b", r"\bdiagonal", r"\bcorner to (?:the )?(?:opposite )?corner\b",
+                 r"\bopposite corners?\b"),
+    "corners": (r"\bcorners?\b.*\b(?:centre|center|middle|inward|inwards|inside|in|envelope)\b",
+                r"\b(?:centre|center|middle)\b.*\bcorners\b"),
+    "thirds": (r"\bthirds?\b", r"\btri ?fold\b", r"\bin(?:to)? three\b"),
+    "half": (r"\bhal(?:f|ve|ves|ved)\b", r"\bin two\b", r"\bquarters?\b", r"\bfourths?\b", r"\bin four\b",
+             r"\brectangle\b", r"\bsquare\b", r"\bstraight\b", r"\blength(?:wise|ways)\b",
+             r"\b(?:width|cross)(?:wise|ways)\b"),
+}
+# a fold in half with no direction said: the stated default of each garment (from, to); the T-shirt
+# is folded from its hem up, as in the T-shirt fold; "lengthwise": the fold line along the garment's
+# length (left onto right), "widthwise" / "crosswise": across it (bottom onto top)
+DEFAULT_HALF = {"towel": ("left", "right"), "tshirt": ("bottom", "top"), "trousers": ("left", "right")}
+LENGTHWISE, CROSSWISE = ("left", "right"), ("bottom", "top")
+# the fold a garment gets when the command names no shape ("Fold the towel", "fold it up"), and the
+# task two folds in half make without a direction ("in half twice", "into quarters")
+WHOLE = {"towel": "DSF", "tshirt": "TSF", "trousers": "TF"}
+HALF_TWICE = {"towel": "DSF", "trousers": "TF"}
+THIRDS = ("a fold into thirds places an edge a third of the way across, between named parts, and a "
+          "sub-task places a part only onto a named part of the {garment}: folding in thirds is not "
+          "supported (fold it in half, or name the parts)")
+THIRDS_TSF = ("A T-shirt folded in thirds has its two sides folded in over the middle, then the "
+              "narrow shirt folded up: here the right sleeve and then the left sleeve go to the centre, "
+              "and the bottom hem comes up to the collar (the T-shirt fold).")
 
 
 def _has(text: str, *patterns: str) -> bool:
     return any(re.search(p, text) for p in patterns)
 
 
-def _towel_task(t: str) -> tuple[str | None, str]:
-    """DTF / FCIF / DSF from the shape a towel command describes, or (None, why)."""
-    if _has(t, r"\btriangles?\b", r"\bdiagonal", r"\bcorner to (?:the )?(?:opposite )?corner\b",
-            r"\bopposite corner"):
-        return "DTF", ""
-    if _has(t, r"\bcorners?\b.*\b(?:centre|center|middle|inward|inwards|inside|envelope)\b",
-            r"\bcorners (?:\w+ )?in\b", r"\b(?:centre|center|middle)\b.*\bcorners\b"):
-        return "FCIF", ""
-    if _has(t, r"\bquarters?\b", r"\bfourths?\b", r"\bdouble straight\b", r"\bstraight folds?\b",
-            r"\bhal(?:f|ve)\b.*\b(?:twice|again|two times|2 times|double|once more|one more time)\b",
-            r"\b(?:twice|two times|2 times)\b.*\bhal(?:f|ve)\b", r"\bfold\b.*\btwice\b"):
-        return "DSF", ""
-    if _has(t, r"\bhal(?:f|ve)\b"):
-        return None, ("a fold in half needs a direction: say 'in half from left to right' (or right to "
-                      "left, top to bottom, bottom to top)")
-    return None, "the command does not say which towel fold (straight, triangle or corners inward)"
+def named_task(command: str) -> str | None:
+    """The task a command calls by its name ("do the T-shirt fold", "a double triangle fold"; a
+    garment word of grammar.GARMENTS stands for the garment in a title)."""
+    t = " ".join(grammar.words(command))
+    for name, task in TASKS.items():
+        head = " ".join(grammar.words(task.title)).removesuffix(" fold")
+        heads = grammar.GARMENTS[task.garment] if head in grammar.GARMENTS[task.garment] else (head,)
+        if _has(t, *(rf"\b{re.escape(' '.join(grammar.words(h)))} folds?\b" for h in heads)):
+            return name
+    return None
 
 
-def classify(command: str, garment: str | None) -> tuple[str | None, str]:
-    """(task, '') for a command that names a whole task, else (None, why not). garment: the one the
-    command or the scene names, if any."""
-    w = set(language.words(command))
-    t = " ".join(language.words(command))
-    corners_centre = _has(t, r"\bcorners?\b.*\b(?:centre|center|middle)\b")
-    leg_on_leg = _has(t, r"\bleg (?:over|onto|on) (?:the )?(?:other )?leg\b", r"\bone (?:trouser )?leg\b")
-    if not (w & _FOLD_WORDS or corners_centre or leg_on_leg):
-        return None, "the command does not ask for a fold"
-    if _has(t, r"\bonce\b(?! more)", r"\bsingle\b", r"\bone time\b", r"\bjust one\b"):
-        return None, "say which fold: which part goes where, or which way to fold in half"
-    if garment is None:  # shapes only a towel makes name the towel
-        task, why = _towel_task(t)
-        return (task, "") if task else (None, "the command does not say which garment to fold")
-    if garment == "towel":
-        if _has(t, r"\bsleeves?\b", r"\blegs?\b", r"\bcollar\b", r"\bwaist"):
-            return None, "a towel has no sleeves, legs, collar or waist"
-        return _towel_task(t)
-    if _has(t, r"\btriangles?\b", r"\bdiagonal", r"\bquarters?\b"):
-        return None, f"a {language.canonical_garment(garment)} is not folded that way here"
-    if garment == "tshirt":
-        return ("TSF", "") if not leg_on_leg else (None, "a T-shirt has no legs")
-    return ("TF", "") if not _has(t, r"\bsleeves?\b", r"\bcollar\b") else (None, "trousers have no sleeves")
+@dataclass
+class Whole:
+    """What a command that names no part asks for: a task by name, a shape (SHAPES, None: no shape
+    said), how many folds (None: no count said) and the sides of a fold in half (None: not said)."""
+
+    task: str | None
+    shape: str | None
+    count: int | None
+    sides: tuple | None
+
+
+def read_whole(command: str) -> Whole:
+    """Section III-B, the fold a command describes without naming a part. Count words decide how
+    many folds: "a triangle", "diagonally", "in half", "once" are one fold; "twice", "quarters", "a
+    small triangle" and "again" are two ("..., then fold it again": one more per clause)."""
+    said = [" ".join(c) for c in grammar.clauses(command)] or [""]
+    t = " ".join(said)
+    if _has(t, *_MANY):
+        raise Refusal("a plan here folds a garment at most twice the same way (in half twice, or two "
+                      "diagonal folds)")
+    counts = [2 if _has(c, *_TWO) or (i == 0 and _has(c, *_AGAIN)) else 1 for i, c in enumerate(said)]
+    said_count = len(said) > 1 or _has(t, *_TWO, *_AGAIN, *_ONE)
+    shape = next((s for s, pats in SHAPES.items() if _has(t, *pats)), None)
+    sides = (LENGTHWISE if _has(t, r"\blength(?:wise|ways)\b") else
+             CROSSWISE if _has(t, r"\b(?:width|cross)(?:wise|ways)\b") else None)
+    m = re.search(rf"\b(?:into|like|as) (?:a |an |the |one )?(?:(?:{'|'.join(_SIZES)}) )*([a-z]+)", t)
+    if m and m.group(1) not in grammar.KNOWN_WORDS | {"rectangle", "square", "shape"}:
+        raise Refusal(f"I do not know a fold that makes a {m.group(1)}: I fold in half, into a triangle, "
+                      f"into quarters, the corners in, or named parts onto other parts")
+    return Whole(named_task(command), shape, sum(counts) if said_count else None, sides)
+
+
+def _half_steps(sides: tuple, garment: str) -> list[tuple[str, str]]:
+    """The steps of one fold in half from sides[0] to sides[1], as if said ("from left to right")."""
+    fold = Fold(Part((frozenset({sides[0]}),), None, False, None, sides[0]),
+                Part((frozenset({sides[1]}),), None, False, None, sides[1]))
+    return [(p, q) for _, p, q, _ in compose([Clause("", [fold])], garment)]
+
+
+def _across(sides: tuple) -> tuple:
+    """The default second fold in half, across the first: bottom onto top after a fold from left or
+    right, left onto right after one from top or bottom."""
+    return CROSSWISE if set(sides) <= {"left", "right"} else LENGTHWISE
+
+
+def _task_answer(task: str, notes: list, reasoning: str = "") -> tuple:
+    t = TASKS[task]
+    return t.garment, reasoning or REASONING[task], [(s.pick, s.place) for s in t.steps], notes
+
+
+def plan_whole(w: Whole, garment: str | None) -> tuple[str, str, list[tuple[str, str]], list[str]]:
+    """(garment, reasoning, steps, notes) of a fold described without parts, or Refusal naming why.
+
+    A task's name gives the task; a shape and a count give the folds; where the command leaves a
+    sensible choice open (which way to fold in half, which diagonal) the choice is made and said in
+    a note."""
+    if w.task:
+        kind = TASKS[w.task].garment
+        if garment not in (None, kind):
+            raise Refusal(f"the {TASKS[w.task].title} is a fold of {grammar.a_garment(kind)}, not of "
+                          f"{grammar.a_garment(garment)}")
+        return _task_answer(w.task, [])
+    if garment is None and w.shape in ("diagonal", "corners"):
+        garment = "towel"  # shapes only a square cloth makes name the towel
+    if garment is None:
+        raise Refusal("the command does not say which garment to fold (a towel, a T-shirt or trousers)")
+    name, notes = grammar.a_garment(garment), []
+    if w.shape in ("diagonal", "corners") and garment != "towel":
+        what = "into a triangle (diagonally)" if w.shape == "diagonal" else "with its corners in"
+        raise Refusal(f"{name} cannot be folded {what}: that is a fold of a square cloth, corner to "
+                      f"corner, and only the towel is one")
+    if w.shape == "corners":
+        return _task_answer("FCIF", notes)
+    if w.shape == "thirds":
+        if garment == "tshirt":
+            return _task_answer("TSF", notes, THIRDS_TSF)
+        raise Refusal(THIRDS.format(garment=language.canonical_garment(garment)))
+    if w.shape == "diagonal":
+        if (w.count or 1) >= 2:
+            return _task_answer("DTF", notes)
+        p, q = TASKS["DTF"].steps[0].pick, TASKS["DTF"].steps[0].place
+        notes.append(f"folding the {language.canonical_part(p)} onto the {language.canonical_part(q)}")
+        return garment, ("The command asks for one diagonal fold: a towel folded once along a diagonal "
+                         "is a triangle. No corner is named, so the top left corner goes onto the "
+                         "opposite, bottom right corner (the first fold of the double triangle fold)."), \
+            [(p, q)], notes
+    if w.shape is None and w.count is None:
+        task = WHOLE[garment]
+        if garment == "towel":
+            notes.append("folding it in half twice (the double straight fold)")
+        return _task_answer(task, notes)
+    if (w.count or 1) >= 2 and w.sides is None and garment in HALF_TWICE:
+        return _task_answer(HALF_TWICE[garment], notes)
+    first = w.sides or DEFAULT_HALF[garment]
+    lead = "lengthwise, " if w.sides == LENGTHWISE else "crosswise, " if w.sides else ""
+    steps = _half_steps(first, garment)
+    notes.append(f"folding {lead}from {first[0]} to {first[1]}")
+    if (w.count or 1) >= 2:
+        second = _across(first)
+        steps += _half_steps(second, garment)
+        notes.append(f"then folding from {second[0]} to {second[1]}")
+    reasoning = (f"The command asks for {'two folds' if len(notes) > 1 else 'one fold'} in half and "
+                 f"leaves the direction open: {'; '.join(notes)}. " + _describe(steps, ""))
+    return garment, reasoning, steps, notes
 
 
 # --------------------------------------------------------------------------------------------------
@@ -278,9 +432,42 @@ def _describe(steps: Sequence[tuple[str, str]], note: str) -> str:
             f"and place.{note}")
 
 
-def plan_steps(command: str, scene_garment: str | None = None) -> tuple[str, str, list[tuple[str, str]]]:
-    """(garment, reasoning, [(pick, place), ...]) of a command; Refusal / PartError if it cannot be
-    planned. scene_garment: the garment of the scene, used when the command names none."""
+def _halves(clauses: list[Clause], steps: list[tuple[int, str, str, bool]], garment: str,
+            notes: list) -> list[tuple[str, str]] | None:
+    """The steps with each clause that names no part but a fold in half ("..., then in half again")
+    folded in half: across the fold in half before it, or the garment's default direction when
+    there is none (DEFAULT_HALF); each choice said in `notes`. None if another vague clause (a
+    triangle, thirds, "fold it up") is among them."""
+    out, previous = [], None
+    for ci, cl in enumerate(clauses):
+        if not cl.vague:
+            out += [(p, q) for c, p, q, _ in steps if c == ci]
+            previous = next((s for f in reversed(cl.folds) if (s := _sides(f))), previous)
+            if _has(cl.text, *_REPEAT):
+                if not (cl.folds and _sides(cl.folds[-1])):
+                    raise Refusal(f"'{cl.text}': the same parts folded a second time would not move; "
+                                  f"say the second fold")
+                previous = _across(previous)  # "in half from left to right twice": and once across
+                out += _half_steps(previous, garment)
+                notes.append(f"the second fold: from {previous[0]} to {previous[1]}")
+            continue
+        if not _has(cl.text, *SHAPES["half"], *_AGAIN) or _has(cl.text, *SHAPES["diagonal"], *SHAPES["thirds"]):
+            return None
+        previous = _across(previous) if previous else DEFAULT_HALF[garment]
+        out += _half_steps(previous, garment)
+        notes.append(f"'{cl.text}': folding from {previous[0]} to {previous[1]}")
+    return out
+
+
+def _sides(fold: Fold) -> tuple | None:
+    a, b = _side(fold.pick), _side(fold.place)
+    return (a, b) if a and b and a != b else None
+
+
+def plan_steps(command: str, scene_garment: str | None = None) -> tuple[str, str, list[tuple[str, str]], list[str]]:
+    """(garment, reasoning, [(pick, place), ...], notes) of a command; Refusal / PartError if it
+    cannot be planned. scene_garment: the garment of the scene, used when the command names none.
+    notes: the choices made where the command left them open ("folding from left to right")."""
     _check_words(command)
     clauses = [parse_clause(c) for c in grammar.clauses(command)]
     named = grammar.garments_named(command)
@@ -289,15 +476,12 @@ def plan_steps(command: str, scene_garment: str | None = None) -> tuple[str, str
     if not any(c.folds for c in clauses):
         if not any(c.vague for c in clauses):
             raise Refusal("the command does not ask for a fold")
-        task, why = classify(command, garment)
-        if task is None:
-            raise Refusal(why)
-        return TASKS[task].garment, REASONING[task], [(s.pick, s.place) for s in TASKS[task].steps]
-    note, candidates = "", [garment] if garment else list(GARMENT_KINDS)
+        return plan_whole(read_whole(command), garment)
+    note, candidates, notes = "", [garment] if garment else list(GARMENT_KINDS), []
     errors: list[PartError] = []
     for g in candidates:
         try:
-            steps = compose(clauses, g)
+            steps = compose(clauses, g, notes)
         except PartError as exc:
             errors.append(exc)
             continue
@@ -311,14 +495,18 @@ def plan_steps(command: str, scene_garment: str | None = None) -> tuple[str, str
             raise Refusal(f"no garment I know has a {errors[0].phrase}: I fold a towel, a T-shirt or trousers")
         raise Refusal("no one garment has all the parts named ("
                       + "; ".join(str(e).split(";")[0] for e in errors) + ")")
-    if any(c.vague for c in clauses):
-        task = _with_task(clauses, steps, g)
-        if task is None:
-            vague = next(c.text for c in clauses if c.vague)
+    if any(c.vague for c in clauses) or any(_has(c.text, *_REPEAT) for c in clauses):
+        task = _with_task(clauses, steps, g) if any(c.vague for c in clauses) else None
+        if task is not None:
+            return _task_answer(task, [])
+        out = _halves(clauses, steps, g, notes)
+        if out is None:
+            vague = next(c.text for c in clauses if c.vague or _has(c.text, *_REPEAT))
             raise Refusal(f"'{vague}' does not say which fold: say which part goes where or which way, "
                           f"e.g. 'fold it in half from left to right'")
-        return g, REASONING[task], [(s.pick, s.place) for s in TASKS[task].steps]
-    return g, _describe([(p, q) for _, p, q in steps], note), [(p, q) for _, p, q in steps]
+        return g, _describe(out, note + "".join(f" Chosen: {n}." for n in notes)), out, notes
+    out = [(p, q) for _, p, q, _ in steps]
+    return g, _describe(out, note + "".join(f" Chosen: {n}." for n in notes)), out, notes
 
 
 def last_command(messages: Sequence[dict]) -> tuple[str, str | None]:
@@ -342,7 +530,7 @@ def rule_based(messages: Messages) -> str:
     do: ...'."""
     command, scene = last_command(messages)
     try:
-        garment, reasoning, steps = plan_steps(command, grammar.detect_garment(scene) if scene else None)
+        garment, reasoning, steps, notes = plan_steps(command, grammar.detect_garment(scene) if scene else None)
     except (Refusal, PartError) as exc:
         return f"{REFUSAL_PREFIX} {exc}. I can do: {CAN_DO}."
-    return format_answer(reasoning, [language.instruction(p, q, garment) for p, q in steps])
+    return format_answer(reasoning, [language.instruction(p, q, garment) for p, q in steps], notes)
