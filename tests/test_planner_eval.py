@@ -121,7 +121,7 @@ def test_cli(tmp_path, capsys):
     assert cli_main(["eval-planner"]) == 0
     table = capsys.readouterr().out
     assert "| open | " in table and "| everyday | " in table
-    assert max(line.count("|") - 1 for line in table.splitlines()) <= 13  # the open row: 12 columns
+    assert max(line.count("|") - 1 for line in table.splitlines()) <= 8  # no table wider than 8 columns
     f = tmp_path / "c.jsonl"
     f.write_text('{"command": "fold the jeans", "task": "TF"}\n{"command": "Fold the jacket", "task": "TSF"}\n')
     assert cli_main(["eval-planner", "--commands", str(f), "--json"]) == 0

@@ -17,8 +17,8 @@ def main(argv: list[str]) -> int:
                                      description="Planning success per task (table IV), every plan "
                                                  "verified in simulation.")
     parser.add_argument("--commands", default=None, help='JSON lines {"command": ..., "task": "DSF"} '
-                                                         "(default: the project's seen and unseen phrasings "
-                                                         "and its open commands)")
+                                                         "(default: the project's seen and unseen phrasings, "
+                                                         "its open commands and its everyday commands)")
     parser.add_argument("--seeds", type=int, nargs="+", default=[0], help="initial poses to verify on")
     parser.add_argument("--json", action="store_true", help="print one JSON object")
     add_backend_arguments(parser)

@@ -15,7 +15,15 @@ make_garment(garment, seed), ends within SUCCESS_MPD_M of the intended plan run 
 is given per kind, per garment ("none" for the commands that name no garment we have) and "avg", the
 share of all open commands.
 
-    python -m t2f_lite eval-planner --json                    # seen, unseen and open, rule-based
+"everyday": everyday_commands.jsonl beside this file, short commands as a person says them to a
+folding robot ("Fold the towel into a triangle", "Fold the trousers in half", "Fold the towel into
+thirds"), written from what a person means before the planner was taught to read them, each with the
+plan meant, the plans the person would also accept (where any sensible choice will do), whether the
+plan must say its choice (a note), or the word a refusal's reason must name. A plan counts when the
+expert executing it ends within SUCCESS_MPD_M of the plan meant or of an accepted one (and says its
+choice where asked); a refusal counts when it names the reason. Scored per kind, per garment, "avg".
+
+    python -m t2f_lite eval-planner --json                    # seen, unseen, open, everyday, rule-based
     python -m t2f_lite eval-planner --backend http --json     # any OpenAI-compatible server (llm.py)
     python -m t2f_lite eval-planner --commands cmds.jsonl     # JSON lines {"command": .., "task": "DSF"}
 """
@@ -189,19 +197,19 @@ def _table(rows: dict, cols: list[str], first: str) -> list[str]:
 
 
 def markdown(result: dict) -> str:
-    """The result of evaluate_planner as markdown: a table of the task splits (columns: tasks + avg),
-    then the open split's (columns: kinds, garments, avg)."""
+    """The result of evaluate_planner as markdown tables of at most 8 columns: the task splits
+    (columns: tasks + avg), then the open and the everyday split's, each in two tables (their kinds;
+    the garments and avg)."""
     tasks = {k: v for k, v in result.items() if k not in ("open", "everyday")}
     cols = [t for t in [*TASKS, "avg"] if any(t in row for row in tasks.values())]
     lines = _table(tasks, cols, "split") if tasks else []
-    if "open" in result:
-        lines += ([""] if lines else []) + _table({"open": result["open"]}, list(result["open"]), "split")
-    if "everyday" in result:
-        row = result["everyday"]
-        for part in (["one", "two", "direction", "part", "task", "default", "refuse"],
-                     ["towel", "tshirt", "trousers", "none", "avg"]):  # at most 8 columns a table
-            cols = [c for c in part if c in row]
-            lines += [""] + _table({"everyday": row}, cols, "split")
+    for split, kinds in (("open", OPEN_KINDS), ("everyday", EVERYDAY_KINDS)):
+        if split in result:
+            row = result[split]
+            for part in (kinds, (*GARMENT_KINDS, "none", "avg")):
+                cols = [c for c in part if c in row]
+                if cols:
+                    lines += ([""] if lines else []) + _table({split: row}, cols, "split")
     return "\n".join(lines)
 
 

@@ -3,18 +3,33 @@ sub-tasks, answered in the prompt's format (prompt.format_answer) so that planne
 them like any model's answer.
 
     command -> clauses and chunks (grammar.py) -> folds (parse_clause)
-            -> (pick, place) steps on the garment (compose) -> "Reasoning: ...\\nPlan:\\n1. ..."
+            -> (pick, place) steps on the garment (compose) -> "Reasoning: ...\\nNote: ...\\nPlan:\\n1. ..."
 
 - A clause that names parts ("fold the left sleeve to the centre", "both legs up to the waist") or a
-  direction ("in half from left to right", "right over left") is planned from what it says.
-- A command none of whose clauses names a part names a whole task ("Fold the T-shirt", "fold the towel
-  into quarters", "double triangle fold"): the macros (`classify`) give the task library's plan,
-  as for every phrasing of language.COMMANDS.
+  direction ("in half from left to right", "right over left", "in half from the top") is planned
+  from what it says. Figure 2: a fold of one side onto the other on a garment with no point at the
+  middle of that side (trousers) moves the side's two ends, the waist and then the leg (`_ends`).
+- A command none of whose clauses names a part describes a whole fold (`read_whole`, `plan_whole`):
+  - count words decide how many folds: "a triangle", "diagonally", "in half", "once" are one;
+    "twice", "quarters", "a small triangle", "again" (or a second clause) are two;
+  - a task's name ("the T-shirt fold") or a phrasing only that task fits ("fold the trousers",
+    "into quarters", "a small triangle") gives the task library's plan, as for every phrasing of
+    language.COMMANDS;
+  - where a person would accept any sensible choice the rules make one and say it in a note
+    (Plan.notes): "in half" with no direction folds a towel or trousers from left to right and a
+    T-shirt from bottom to top (DEFAULT_HALF); one diagonal fold takes the top left corner onto the
+    bottom right; "Fold the towel" folds it in half twice; a sleeve folded with no place goes in.
+  - thirds: a third lies between named parts, and a sub-task places a part onto a named part (gamma 1
+    in the primitive grammar), so a towel or trousers in thirds is refused as unsupported; a T-shirt
+    "in thirds" is the T-shirt fold (its sides folded in, then up).
 - A clause that names no part among clauses that do ("..., and then fold them again") takes the
-  next step of the one task whose plan starts with the steps named; otherwise the command is refused.
-- Refused, with the reason and what is allowed ("CANNOT: <why>. I can do: ..."): a part the garment
-  does not have, a garment there is none of, an action that is no fold, nothing to fold, the same
-  part as pick and place. A command that names parts is never replaced by a canned plan.
+  next step of the one task whose plan starts with the steps named; else a fold in half ("then in
+  half again") folds across the fold in half before it, said in a note; otherwise it is refused.
+- Refused, with the reason and what is allowed ("CANNOT: <why>. I can do: ..."): only what cannot
+  be folded: a part the garment does not have, a garment there is none of, an action that is no
+  fold, a shape no fold makes ("a swan"), a diagonal fold of a T-shirt or trousers, thirds, more
+  than two folds of one kind, nothing to fold, the same part as pick and place. A command that names
+  parts is never replaced by a canned plan.
 """
 from __future__ import annotations
 
@@ -92,10 +107,11 @@ def parse_clause(words: Sequence[str]) -> Clause:
         out.vague |= c.kind in ("verb", "half", "shape", "vague", "adverb", "garment")
         previous = c.kind
     out.folds = [f for f in out.folds if f.pick != "ref" or f.place is not None or f.adverb]
-    halving = "from" in words or any(c.kind == "half" for c in grammar.chunks(words))
-    for f in out.folds:  # "in half from the top": the top onto the bottom
+    said = " ".join(words)
+    for f in out.folds:  # "in half from the top", "fold it from the left": that side onto the other
         side = _side(f.pick)
-        if halving and side and f.place is None and f.adverb is None:
+        if side and f.place is None and f.adverb is None and re.search(
+                rf"\bfrom (?:the )?{f.pick.text.removeprefix('the ')}\b(?! (?:to|onto|over|into)\b)", said):
             f.place = Part((frozenset({_ACROSS[side]}),), None, False, None, _ACROSS[side])
     out.vague = out.vague and not out.folds
     return out
@@ -295,9 +311,15 @@ HALF_TWICE = {"towel": "DSF", "trousers": "TF"}
 THIRDS = ("a fold into thirds places an edge a third of the way across, between named parts, and a "
           "sub-task places a part only onto a named part of the {garment}: folding in thirds is not "
           "supported (fold it in half, or name the parts)")
-THIRDS_TSF = ("A T-shirt folded in thirds has its two sides folded in over the middle, then the "
-              "narrow shirt folded up: here the right sleeve and then the left sleeve go to the centre, "
-              "and the bottom hem comes up to the collar (the T-shirt fold).")
+THIRDS_TSF = ("A T-shirt folded in thirds has each side folded in over the middle, then the narrow "
+              "shirt folded up. A sub-task places a part only onto a named part, and no named part lies a "
+              "third of the way across, so the nearest plan is the T-shirt fold: each side is folded in by "
+              "its sleeve (the right sleeve, then the left, to the centre), then the bottom hem comes up "
+              "to the collar.")
+
+
+_FOLD_WORDS = {"fold", "folds", "folded", "folding", "halve", "halved", "quarter", "quarters", "tuck",
+               "triangle", "triangles", "diagonal", "diagonally", "fourths", "thirds", "trifold"}
 
 
 def _has(text: str, *patterns: str) -> bool:
@@ -333,6 +355,8 @@ def read_whole(command: str) -> Whole:
     small triangle" and "again" are two ("..., then fold it again": one more per clause)."""
     said = [" ".join(c) for c in grammar.clauses(command)] or [""]
     t = " ".join(said)
+    if not set(t.split()) & _FOLD_WORDS and not _has(t, *SHAPES["diagonal"], *SHAPES["corners"]):
+        raise Refusal("the command does not ask for a fold")
     if _has(t, *_MANY):
         raise Refusal("a plan here folds a garment at most twice the same way (in half twice, or two "
                       "diagonal folds)")
@@ -506,6 +530,10 @@ def plan_steps(command: str, scene_garment: str | None = None) -> tuple[str, str
                           f"e.g. 'fold it in half from left to right'")
         return g, _describe(out, note + "".join(f" Chosen: {n}." for n in notes)), out, notes
     out = [(p, q) for _, p, q, _ in steps]
+    if any(extra for *_, extra in steps):
+        note += (f" {grammar.a_garment(g).capitalize()} {'have' if g == 'trousers' else 'has'} no point at the "
+                 "middle of a side, so a fold of one side onto the other moves both ends of that side, "
+                 "top first (figure 2: the waist, then the leg).")
     return g, _describe(out, note + "".join(f" Chosen: {n}." for n in notes)), out, notes
 
 
