@@ -241,6 +241,10 @@ def task_steps(task: str) -> list[tuple[str, str]]:
     ("fold the chinos in half from the right", [("right_waist", "left_waist"), ("right_leg", "left_leg")]),
     ("fold the joggers in half crossways", [("right_leg", "right_waist"), ("left_leg", "left_waist")]),
     ("fold the chinos lengthways", HALF["trousers"]),
+    ("fold the hanky in half horizontally", [("bottom_middle", "top_middle")]),
+    ("fold the jersey in half vertically", [("left_sleeve", "right_sleeve")]),
+    # "fold it up" after parts is the garment's fold
+    ("tuck the jersey's sleeves in and then fold it up", task_steps("TSF")),
 ])
 def test_count_words_tasks_and_directions(command, want):
     assert steps(command) == want

@@ -183,10 +183,11 @@ def _resolved_folds(clauses: list[Clause]) -> list[tuple[int, Fold]]:
 
 
 def _refs_to_garment(clauses: list[Clause]) -> None:
-    """"Fold it up" before any part is named is about the garment (a whole task), not a part."""
+    """"Fold it up" is about the garment (a whole task), not a part: "it" before any part is named,
+    and "fold it up" with no place said after one ("fold the sleeves in, then fold it up")."""
     named = False
     for cl in clauses:
-        keep = [f for f in cl.folds if f.pick != "ref" or named or f.place is not None]
+        keep = [f for f in cl.folds if f.pick != "ref" or f.place is not None or (named and f.adverb != "up")]
         named |= any(f.pick != "ref" for f in cl.folds)
         if len(keep) < len(cl.folds):
             cl.folds, cl.vague = keep, not keep
@@ -288,6 +289,10 @@ _MANY = (r"\b(?:three|four|five|six|3|4|5|6) times\b", r"\bthrice\b", r"\beighth
 _ONE = (r"\bonce\b", r"\bsingle\b", r"\bone time\b", r"\bjust one\b", r"\bone fold\b")
 _SIZES = ("small", "smaller", "tiny", "little", "big", "bigger", "large", "larger", "neat", "nice",
           "simple", "perfect", "long", "narrow", "flat")
+# words for the fold line along the garment's length (left onto right) or across it (bottom onto top)
+_ALONG = (r"\blength(?:wise|ways)\b", r"\bvertical(?:ly)?\b", r"\bsideways\b", r"\bside to side\b",
+          r"\bthe long way\b")
+_ACROSS_WORDS = (r"\b(?:width|cross)(?:wise|ways)\b", r"\bhorizontal(?:ly)?\b", r"\bthe short way\b")
 # the shape a command names without naming a part, in the order tried
 SHAPES = {
     "diagonal": (r"\btriangles?\b", r"\bdiagonal", r"\bcorner to (?:the )?(?:opposite )?corner\b",
@@ -296,8 +301,7 @@ SHAPES = {
                 r"\b(?:centre|center|middle)\b.*\bcorners\b"),
     "thirds": (r"\bthirds?\b", r"\btri ?fold\b", r"\bin(?:to)? three\b"),
     "half": (r"\bhal(?:f|ve|ves|ved)\b", r"\bin two\b", r"\bquarters?\b", r"\bfourths?\b", r"\bin four\b",
-             r"\brectangle\b", r"\bsquare\b", r"\bstraight\b", r"\blength(?:wise|ways)\b",
-             r"\b(?:width|cross)(?:wise|ways)\b"),
+             r"\brectangle\b", r"\bsquare\b", r"\bstraight\b", *_ALONG, *_ACROSS_WORDS),
 }
 # a fold in half with no direction said: the stated default of each garment (from, to); the T-shirt
 # is folded from its hem up, as in the T-shirt fold; "lengthwise": the fold line along the garment's
@@ -363,8 +367,7 @@ def read_whole(command: str) -> Whole:
     counts = [2 if _has(c, *_TWO) or (i == 0 and _has(c, *_AGAIN)) else 1 for i, c in enumerate(said)]
     said_count = len(said) > 1 or _has(t, *_TWO, *_AGAIN, *_ONE)
     shape = next((s for s, pats in SHAPES.items() if _has(t, *pats)), None)
-    sides = (LENGTHWISE if _has(t, r"\blength(?:wise|ways)\b") else
-             CROSSWISE if _has(t, r"\b(?:width|cross)(?:wise|ways)\b") else None)
+    sides = (LENGTHWISE if _has(t, *_ALONG) else CROSSWISE if _has(t, *_ACROSS_WORDS) else None)
     m = re.search(rf"\b(?:into|like|as) (?:a |an |the |one )?(?:(?:{'|'.join(_SIZES)}) )*([a-z]+)", t)
     if m and m.group(1) not in grammar.KNOWN_WORDS | {"rectangle", "square", "shape"}:
         raise Refusal(f"I do not know a fold that makes a {m.group(1)}: I fold in half, into a triangle, "
