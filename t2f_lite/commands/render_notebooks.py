@@ -5,6 +5,10 @@ kernel of this interpreter started in notebooks/, and written with its outputs (
 to docs/notebooks/NAME.ipynb, atomically (a failing notebook leaves the old copy as it was). The
 copies are for reading on the web; tests/test_notebooks.py fails when a copy's cells differ from its
 source's. Prints one line per notebook: its name, the seconds it took and the copy's size.
+
+`--normalise` executes nothing: it rewrites every source notebook and rendered copy (or those of
+`--only`) in the exact form JupyterLab 4.7 with ipykernel saves (`jupyterlab_text`), so that opening
+a notebook and letting it autosave leaves the checkout clean; it prints the files it changed.
 """
 from __future__ import annotations
 
@@ -16,16 +20,83 @@ import tempfile
 import time
 from contextlib import contextmanager
 from pathlib import Path
-from typing import Iterator
+from typing import TYPE_CHECKING, Iterator
 
 from t2f_lite.commands.common import first_paragraph
 from t2f_lite.io import write_text
+
+if TYPE_CHECKING:
+    import nbformat
 
 ROOT = Path(__file__).resolve().parents[2]
 SOURCE_DIR = ROOT / "notebooks"
 RENDER_DIR = ROOT / "docs" / "notebooks"
 KERNEL = "t2f-render-python3"
 DEFAULT_TIMEOUT_S = 1800.0
+
+
+# What JupyterLab 4.7 writes when it saves a notebook run by ipykernel's "python3" kernel: the
+# kernelspec's display name of ipykernel's spec, the kernel's language_info (kernel_info reply,
+# this interpreter's version), nbformat 4.5 with cell ids, JSON indented by 1 with sorted keys
+# and a trailing newline (jupyter_server's nbformat.write).
+JUPYTERLAB_KERNELSPEC = {"display_name": "Python 3 (ipykernel)", "language": "python", "name": "python3"}
+
+
+def jupyterlab_language_info() -> dict:
+    """The language_info ipykernel reports (and JupyterLab stores): name, version, mimetype, ..."""
+    from ipykernel.ipkernel import IPythonKernel
+
+    return json.loads(json.dumps(IPythonKernel.language_info))
+
+
+def _cell_id(stem: str, index: int, source: str) -> str:
+    import hashlib
+
+    return hashlib.sha1(f"{stem}:{index}:{source}".encode()).hexdigest()[:8]
+
+
+def normalise(nb: "nbformat.NotebookNode", stem: str = "notebook") -> "nbformat.NotebookNode":
+    """The notebook in JupyterLab 4.7's saved form, in place: nbformat 4.5, every cell with an id
+    (a missing or repeated one gets a stable hash of its stem, position and source), the kernelspec
+    and language_info JupyterLab writes; the widgets state and nothing else of the metadata dropped."""
+    import nbformat
+
+    if nb.get("nbformat") != 4:
+        raise ValueError(f"{stem}: nbformat {nb.get('nbformat')} notebooks are not supported, only 4")
+    nb.nbformat_minor = 5
+    seen = set()
+    for i, cell in enumerate(nb.cells):
+        cid = cell.get("id")
+        if not isinstance(cid, str) or not cid or cid in seen:
+            cell["id"] = _cell_id(stem, i, cell.get("source", ""))
+        seen.add(cell["id"])
+    nb.metadata.pop("widgets", None)
+    nb.metadata["kernelspec"] = nbformat.from_dict(dict(JUPYTERLAB_KERNELSPEC))
+    nb.metadata["language_info"] = nbformat.from_dict(jupyterlab_language_info())
+    return nb
+
+
+def jupyterlab_text(nb: "nbformat.NotebookNode", stem: str = "notebook") -> str:
+    """The file text JupyterLab 4.7 saves for this notebook (normalised, JSON indent 1, sorted keys,
+    trailing newline): a committed notebook equal to it stays clean when opened and autosaved."""
+    import nbformat
+
+    return nbformat.writes(normalise(nb, stem)) + "\n"
+
+
+def normalise_files(paths: list[Path]) -> list[Path]:
+    """Rewrite each notebook file in JupyterLab's saved form (atomically); returns those that changed."""
+    import nbformat
+
+    changed = []
+    for path in paths:
+        path = Path(path)
+        old = path.read_text(encoding="utf-8")
+        new = jupyterlab_text(nbformat.reads(old, as_version=4), path.stem)
+        if new != old:
+            write_text(path, new)
+            changed.append(path)
+    return changed
 
 
 def notebook_paths(only: list[str] | None = None, source_dir: Path = SOURCE_DIR) -> list[Path]:
@@ -89,9 +160,7 @@ def render(source: Path, out_dir: Path, kernel: str, timeout_s: float = DEFAULT_
     client = NotebookClient(nb, kernel_name=kernel, timeout=int(timeout_s), allow_errors=False,
                             record_timing=False, resources={"metadata": {"path": str(source.parent)}})
     client.execute()
-    nb.metadata.pop("widgets", None)
-    nb.metadata["kernelspec"] = {"name": "python3", "display_name": "Python 3", "language": "python"}
-    return write_text(Path(out_dir) / source.name, nbformat.writes(nb))
+    return write_text(Path(out_dir) / source.name, jupyterlab_text(nb, source.stem))
 
 
 def main(argv: list[str]) -> int:
@@ -103,7 +172,15 @@ def main(argv: list[str]) -> int:
     parser.add_argument("--out", default=str(RENDER_DIR), help="folder of the copies (default docs/notebooks)")
     parser.add_argument("--timeout", type=float, default=DEFAULT_TIMEOUT_S,
                         help=f"seconds allowed per cell (default {DEFAULT_TIMEOUT_S:g})")
+    parser.add_argument("--normalise", action="store_true",
+                        help="execute nothing: rewrite the sources and their copies in JupyterLab 4.7's saved form")
     args = parser.parse_args(argv)
+    if args.normalise:
+        paths = notebook_paths(args.only)
+        copies = [Path(args.out) / p.name for p in paths if (Path(args.out) / p.name).is_file()]
+        for path in normalise_files(paths + copies):
+            print(f"normalised {path.relative_to(ROOT) if path.is_relative_to(ROOT) else path}")
+        return 0
     if not args.timeout > 0:
         raise ValueError(f"--timeout must be a positive number of seconds, got {args.timeout}")
     from nbclient.exceptions import CellExecutionError, CellTimeoutError, DeadKernelError
