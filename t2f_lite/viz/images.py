@@ -251,12 +251,26 @@ def _fmt(v: float) -> str:
     return f"{v:.4g}"
 
 
+def _ylabel(img: np.ndarray, text: str, x: int, y0: int, y1: int, fs: float) -> None:
+    """Draw text turned 90 degrees (reading upwards) with its left edge at column x, centred on rows y0..y1."""
+    font = cv2.FONT_HERSHEY_SIMPLEX
+    (tw, th), base = cv2.getTextSize(text, font, fs, 1)
+    strip = np.full((th + base + 2, tw + 2, 3), 255, np.uint8)
+    cv2.putText(strip, text, (1, th + 1), font, fs, (60, 60, 60), 1, cv2.LINE_AA)
+    strip = cv2.rotate(strip, cv2.ROTATE_90_COUNTERCLOCKWISE)
+    h, w = strip.shape[:2]
+    top = max(0, (y0 + y1 - h) // 2)
+    h = min(h, img.shape[0] - top)
+    w = min(w, img.shape[1] - x)
+    img[top:top + h, x:x + w] = np.minimum(img[top:top + h, x:x + w], strip[:h, :w])
+
+
 def plot_curve(ys: dict[str, Sequence[float]], size: tuple[int, int] = (480, 320), title: str = "",
-               xlabel: str = "step", logy: bool = False) -> np.ndarray:
+               xlabel: str = "step", logy: bool = False, ylabel: str = "") -> np.ndarray:
     """A line plot of named series (e.g. training curves) as an RGB uint8 image of size (W, H).
 
     ys: {"train loss": [...], "val loss": [...]}, plotted against their index 0..n-1. NaN entries leave
-    gaps. logy plots log10 of positive values.
+    gaps. logy plots log10 of positive values. ylabel, if given, is written up the left side.
     """
     if not isinstance(ys, dict) or not ys:
         raise ValueError("ys must be a non-empty dict {name: list of numbers}")
@@ -281,8 +295,10 @@ def plot_curve(ys: dict[str, Sequence[float]], size: tuple[int, int] = (480, 320
     img = np.full((H, W, 3), 255, np.uint8)
     font = cv2.FONT_HERSHEY_SIMPLEX
     fs = 0.35 if W < 400 else 0.4
-    left, right, top, bottom = 58, 12, 24 if title else 10, 34
+    left, right, top, bottom = 58 + (16 if ylabel else 0), 12, 24 if title else 10, 34
     x0, x1, y0, y1 = left, W - right, top, H - bottom  # plot area in pixels
+    if ylabel:
+        _ylabel(img, ylabel, 2, y0, y1, fs)
     n_max = max(len(a) for a in series.values())
     xmax = max(1, n_max - 1)
     lo = min(float(f.min()) for f in finite if f.size)
@@ -345,6 +361,81 @@ def plot_curve(ys: dict[str, Sequence[float]], size: tuple[int, int] = (480, 320
         yy = y0 + 14 + 14 * k
         xx = x1 - lw - 30
         cv2.line(img, (xx, yy - th // 2), (xx + 18, yy - th // 2), color, 2, cv2.LINE_AA)
+        cv2.putText(img, name, (xx + 22, yy), font, fs, (30, 30, 30), 1, cv2.LINE_AA)
+    return img
+
+
+def plot_xy(series: dict[str, tuple[Sequence[float], Sequence[float]]], size: tuple[int, int] = (480, 360),
+            title: str = "", xlabel: str = "x", ylabel: str = "y", points: bool = False,
+            equal: bool = False) -> np.ndarray:
+    """A plot of named (x, y) series as an RGB uint8 image of size (W, H), with ticks, axis labels,
+    a title and a legend. points=True draws dots instead of lines; equal=True gives both axes the same
+    scale (a top view in metres keeps its shape)."""
+    if not isinstance(series, dict) or not series:
+        raise ValueError("series must be a non-empty dict {name: (xs, ys)}")
+    if (not isinstance(size, (tuple, list)) or len(size) != 2
+            or not all(isinstance(v, (int, np.integer)) and v >= 160 for v in size)):
+        raise ValueError(f"size must be (width, height) in pixels, each >= 160, got {size!r}")
+    data = {}
+    for name, xy in series.items():
+        try:
+            x, y = (np.asarray(v, dtype=np.float64).reshape(-1) for v in xy)
+        except (TypeError, ValueError):
+            raise ValueError(f"series {name!r} must be a pair (xs, ys) of number lists") from None
+        if x.shape != y.shape or not np.isfinite(x).all() or not np.isfinite(y).all() or x.size == 0:
+            raise ValueError(f"series {name!r}: xs and ys must be finite, non-empty and of one length, "
+                             f"got {x.shape} and {y.shape}")
+        data[str(name)] = (x, y)
+    W, H = int(size[0]), int(size[1])
+    img = np.full((H, W, 3), 255, np.uint8)
+    font, fs = cv2.FONT_HERSHEY_SIMPLEX, 0.38
+    x0, x1, y0, y1 = 74, W - 12, 26 if title else 10, H - 36
+    xs = np.concatenate([x for x, _ in data.values()])
+    ys = np.concatenate([y for _, y in data.values()])
+    lo = np.array([xs.min(), ys.min()])
+    hi = np.array([xs.max(), ys.max()])
+    span = np.where(hi - lo > 1e-12, hi - lo, 1.0)
+    lo, hi = lo - 0.06 * span, hi + 0.06 * span
+    if equal:   # metres per pixel the same on both axes
+        scale = max((hi[0] - lo[0]) / (x1 - x0), (hi[1] - lo[1]) / (y1 - y0))
+        mid = (lo + hi) / 2
+        lo = mid - scale * np.array([x1 - x0, y1 - y0]) / 2
+        hi = mid + scale * np.array([x1 - x0, y1 - y0]) / 2
+
+    def px(x, y):
+        return (np.round(x0 + (np.asarray(x) - lo[0]) / (hi[0] - lo[0]) * (x1 - x0)).astype(np.int32),
+                np.round(y1 - (np.asarray(y) - lo[1]) / (hi[1] - lo[1]) * (y1 - y0)).astype(np.int32))
+
+    for t in _nice_ticks(lo[1], hi[1]):
+        yy = int(px(lo[0], t)[1])
+        cv2.line(img, (x0, yy), (x1, yy), (232, 232, 232), 1)
+        (tw, th), _ = cv2.getTextSize(_fmt(t), font, fs, 1)
+        cv2.putText(img, _fmt(t), (x0 - 5 - tw, yy + th // 2), font, fs, (60, 60, 60), 1, cv2.LINE_AA)
+    for t in _nice_ticks(lo[0], hi[0], 6):
+        xx = int(px(t, lo[1])[0])
+        cv2.line(img, (xx, y0), (xx, y1), (232, 232, 232), 1)
+        (tw, th), _ = cv2.getTextSize(_fmt(t), font, fs, 1)
+        cv2.putText(img, _fmt(t), (xx - tw // 2, y1 + 6 + th), font, fs, (60, 60, 60), 1, cv2.LINE_AA)
+    cv2.rectangle(img, (x0, y0), (x1, y1), (60, 60, 60), 1)
+    (tw, th), _ = cv2.getTextSize(xlabel, font, fs, 1)
+    cv2.putText(img, xlabel, ((x0 + x1 - tw) // 2, H - 6), font, fs, (60, 60, 60), 1, cv2.LINE_AA)
+    _ylabel(img, ylabel, 2, y0, y1, fs)
+    if title:
+        (tw, th), _ = cv2.getTextSize(title, font, fs + 0.1, 1)
+        cv2.putText(img, title, (max(2, (W - tw) // 2), y0 - 9), font, fs + 0.1, (0, 0, 0), 1, cv2.LINE_AA)
+    for k, (name, (x, y)) in enumerate(data.items()):
+        color = PALETTE[k % len(PALETTE)]
+        u, v = px(x, y)
+        if points or len(x) == 1:
+            for a, b in zip(u, v):
+                cv2.circle(img, (int(a), int(b)), 3, color, -1, cv2.LINE_AA)
+        else:
+            cv2.polylines(img, [np.stack([u, v], 1).reshape(-1, 1, 2)], False, color, 2, cv2.LINE_AA)
+    lw = max(cv2.getTextSize(name, font, fs, 1)[0][0] for name in data)
+    cv2.rectangle(img, (x1 - lw - 34, y0 + 2), (x1 - 2, y0 + 4 + 14 * len(data)), (255, 255, 255), -1)
+    for k, name in enumerate(data):
+        yy, xx = y0 + 14 + 14 * k, x1 - lw - 30
+        cv2.line(img, (xx, yy - 4), (xx + 18, yy - 4), PALETTE[k % len(PALETTE)], 2, cv2.LINE_AA)
         cv2.putText(img, name, (xx + 22, yy), font, fs, (30, 30, 30), 1, cv2.LINE_AA)
     return img
 
