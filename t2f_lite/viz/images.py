@@ -423,6 +423,13 @@ def plot_xy(series: dict[str, tuple[Sequence[float], Sequence[float]]], size: tu
     if title:
         (tw, th), _ = cv2.getTextSize(title, font, fs + 0.1, 1)
         cv2.putText(img, title, (max(2, (W - tw) // 2), y0 - 9), font, fs + 0.1, (0, 0, 0), 1, cv2.LINE_AA)
+    lw = max(cv2.getTextSize(name, font, fs, 1)[0][0] for name in data)
+    cv2.rectangle(img, (x1 - lw - 34, y0 + 2), (x1 - 2, y0 + 4 + 14 * len(data)), (255, 255, 255), -1)
+    for k, name in enumerate(data):
+        yy, xx = y0 + 14 + 14 * k, x1 - lw - 30
+        cv2.line(img, (xx, yy - 4), (xx + 18, yy - 4), PALETTE[k % len(PALETTE)], 2, cv2.LINE_AA)
+        cv2.putText(img, name, (xx + 22, yy), font, fs, (30, 30, 30), 1, cv2.LINE_AA)
+    # the data last, so that no point hides under the legend
     for k, (name, (x, y)) in enumerate(data.items()):
         color = PALETTE[k % len(PALETTE)]
         u, v = px(x, y)
@@ -431,12 +438,6 @@ def plot_xy(series: dict[str, tuple[Sequence[float], Sequence[float]]], size: tu
                 cv2.circle(img, (int(a), int(b)), 3, color, -1, cv2.LINE_AA)
         else:
             cv2.polylines(img, [np.stack([u, v], 1).reshape(-1, 1, 2)], False, color, 2, cv2.LINE_AA)
-    lw = max(cv2.getTextSize(name, font, fs, 1)[0][0] for name in data)
-    cv2.rectangle(img, (x1 - lw - 34, y0 + 2), (x1 - 2, y0 + 4 + 14 * len(data)), (255, 255, 255), -1)
-    for k, name in enumerate(data):
-        yy, xx = y0 + 14 + 14 * k, x1 - lw - 30
-        cv2.line(img, (xx, yy - 4), (xx + 18, yy - 4), PALETTE[k % len(PALETTE)], 2, cv2.LINE_AA)
-        cv2.putText(img, name, (xx + 22, yy), font, fs, (30, 30, 30), 1, cv2.LINE_AA)
     return img
 
 
