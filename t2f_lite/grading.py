@@ -2,12 +2,16 @@
 
 An exercise is a folder `exercises/exNN_topic/` holding the task text (README.md), the student's stub
 (student.py) and the checks (checks.py): a list `CHECKS` of `Check`s worth points and `REFERENCE`, the
-library's own functions under the stub's names (the reference answer is always the library's).
+library's own functions under the stub's names (the reference answer is always the library's). A
+check never calls the reference itself in the student's process (it would be refused there): its
+inputs come from seeds and from library functions that are not the exercise's reference.
 
 A check is a plain function `fn(impl, out)` that calls an implementation `impl` (the student's module
 or REFERENCE) on seeded inputs and records what came back: `out.close(value, what, atol, rtol)` for
 numbers and arrays, `out.equal(value, what)` for exact values (text, flags, pairs), `out.raises(
-ValueError, impl.f, *args, what=...)` for bad input. The grader runs every check twice and compares
+ValueError, impl.f, *args, what=...)` for bad input, `out.below(value, limit, what)` for a property
+(an error after N iterations, a loss after N steps); each takes a `hint` (which property, where to
+look) that the failure message adds. The grader runs every check twice and compares
 the two records:
 - on REFERENCE, in a fresh Python process that never sees the student's file (once per exercise,
   cached in the grading process);
@@ -21,16 +25,27 @@ is compared with. (This is an isolation of the reference and of the comparison, 
 sandbox: the student's file runs with the user's rights.) A student file that does not import scores
 0, with the import error in the report.
 
+The checks always come from the library's own copy of the exercise, exercises/<name>/checks.py of
+the clone this package is imported from, found by the name of the folder it is given; its SHA-256
+(CHECKS_SHA256) must match, and a checks.py in the student's folder that differs is ignored with a
+notice in the report. A check may `provide` stub names: in that check the grader lends the student's
+module the REFERENCE entries under those names (fold_target then runs on the reference's reflect), so
+one bug costs only the checks about it.
+
 The references are the library's own functions, so a student could hand them back: `from
-t2f_lite.sim.metrics import mpd` as the whole answer, or `def mpd(a, b): return metrics.mpd(a, b)`.
-In the student's process, before the student's file is imported, every library function behind
-REFERENCE (the functions themselves, or those an adapter in checks.py calls) is replaced, in every
-loaded t2f_lite module, by a guard that calls it through for everyone except code in the student's
-file. A stub name bound to a library function (imported, aliased, wrapped by functools.partial or
-functools.wraps) and a call from the student's file to a guarded function both fail the check that
-reached them, with a message naming the function; the other checks are graded as usual. Library
-functions that are not references (an exercise's README names the helpers it allows) are called
-through untouched.
+t2f_lite.sim.metrics import mpd` as the whole answer, a wrapper around it, `importlib.reload` of its
+module, `getattr`, or its code compiled under another file name. In the student's process, from the
+moment its file starts to import, a trace function (sys.settrace) looks at every Python function that
+starts: one whose code is a reference's code (by its fingerprint: name, bytecode, names and
+constants, so a reloaded or recompiled copy is the same code) fails the check that reached it, with
+a message naming the reference, unless the call comes from what the check lent. The check's process
+then sends that message at once, so catching the refusal does not help. An audit hook (which cannot
+be removed) refuses to switch the trace function off, to start a process or a thread (the reference
+could run there unseen) and to rewrite this module's code. Library functions that are not references
+(an exercise's README names the helpers it allows) run as usual. This holds against code that uses
+Python as a student does; it is not a sandbox: code that takes the grader apart inside its own
+process (ctypes, the garbage collector's object lists, the trace function's closure) is not stopped,
+and neither is copying the reference's text by hand, which is plagiarism.
 
     python -m t2f_lite grade exercises/ex01_fold_metrics                 # the score table
     python -m t2f_lite grade exercises/ex01_fold_metrics --json          # one JSON object
@@ -38,6 +53,7 @@ through untouched.
 """
 from __future__ import annotations
 
+import hashlib
 import importlib.util
 import itertools
 import json
@@ -60,6 +76,21 @@ import numpy as np
 MAX_MESSAGE_CHARS = 400     # a check's message is cut here, so a flood of text cannot bury the table
 MAX_RECORD_BYTES = 64 << 20  # what one check of a student may send back
 
+# the SHA-256 of each exercise's checks.py (line ends as \n): the library's own copy, so a changed
+# copy is noticed (tests/test_grading.py keeps this table true)
+CHECKS_SHA256 = {
+    "ex01_fold_metrics": "c333fcfa498f36c2b321078ba5db811859981a5b134fdbff54d6860d05eb6479",
+    "ex02_instruction_and_heatmap": "c25e1d5b78e9c6fd8aab77df12df4bf1a2b96ba8f185474767beef74b47e97b3",
+    "ex03_dora": "45eedc7d6cd8be15aa105cd5211d2c90bdad0f4ce0010bb9c4479ac1578a4aba",
+    "ex04_cross_attention": "43149393d50f48bb59072a1a68cc9fb258c262d63a50a6992527b121049235a6",
+    "ex05_plan_parser": "64f02349d3889623d1eee3e968fd8ab7a2f58966255030e1104cad9c84036996",
+    "ex06_pixel_to_3d": "5d735da32f6fd7715dfe55993079e391e2ff8375ea756974488b32ae8305cf3b",
+    "ex07_ik_step": "68e5c20934d210bdeca57e702c17de204b6547e2f66ee6f4d7051aa3ce1bb49d",
+    "ex08_sigmoid_loss": "1422837e5ff401dfe317e3a606739a50f1a0b2766ff9fc4a9d885ae19250990e",
+    "ex09_cun_decoder": "407e60525ea5b9e4b32138357441ed9fb2e5594f7ed31560654d7e7a89fd31d4",
+    "ex10_heatmap_bce": "3fb74f1fcaacebf362c4df0ee674e9afcc85545a867fb12aea5abaa2b599b407",
+}
+
 
 @dataclass
 class Check:
@@ -68,6 +99,7 @@ class Check:
     name: str
     points: float
     fn: Callable[[Any, "Recorder"], None]
+    provide: tuple[str, ...] = ()   # stub names the grader lends the student's file from REFERENCE in this check
 
 
 _counter = itertools.count()
@@ -138,9 +170,16 @@ class Recorder:
     def __init__(self) -> None:
         self.records: list[dict] = []
 
-    def close(self, value: Any, what: str, atol: float = 1e-8, rtol: float = 1e-6) -> None:
-        """A number or array, to equal the reference's within atol + rtol * |reference|."""
-        self.records.append({"kind": "close", "what": what, "atol": atol, "rtol": rtol,
+    def close(self, value: Any, what: str, atol: float = 1e-8, rtol: float = 1e-6, hint: str = "") -> None:
+        """A number or array, to equal the reference's within atol + rtol * |reference|; `hint` (where
+        to look) is added to the message when it does not."""
+        self.records.append({"kind": "close", "what": what, "atol": atol, "rtol": rtol, "hint": hint,
+                             "value": _numeric(value)})
+
+    def below(self, value: Any, limit: float, what: str, hint: str = "") -> None:
+        """A property, not a sameness: the number `value` must be finite and at most `limit` (the
+        reference's record sets the limit), e.g. an error after N iterations or a loss after N steps."""
+        self.records.append({"kind": "below", "what": what, "limit": float(limit), "hint": hint,
                              "value": _numeric(value)})
 
     def equal(self, value: Any, what: str, hint: str = "") -> None:
@@ -149,9 +188,9 @@ class Recorder:
         self.records.append({"kind": "equal", "what": what, "hint": hint, "value": _plain(value)})
 
     def raises(self, exc_type: type[BaseException], fn: Callable[..., Any], *args: Any, what: str,
-               **kwargs: Any) -> None:
+               hint: str = "", **kwargs: Any) -> None:
         """Whether fn(*args, **kwargs) raises exc_type (e.g. ValueError for bad input), as the
-        reference does."""
+        reference does; `hint` is added to the message when it does not."""
         try:
             out = fn(*args, **kwargs)
         except exc_type:
@@ -160,7 +199,8 @@ class Recorder:
             outcome = {"other": f"{type(exc).__name__}: {_short(str(exc), 160)}"}
         else:
             outcome = {"returned": _short(repr(out), 160)}
-        self.records.append({"kind": "raises", "what": what, "expected": exc_type.__name__, "value": outcome})
+        self.records.append({"kind": "raises", "what": what, "expected": exc_type.__name__, "hint": hint,
+                             "value": outcome})
 
 
 # --------------------------------------------------------------------------------------------------
@@ -217,13 +257,29 @@ def assert_raises(exc_type: type[BaseException], fn: Callable[..., Any], *args: 
 
 def _compare_raises(got: dict, ref: dict) -> None:
     what, name = ref["what"], ref["expected"]
+    tail = f"; {ref['hint']}" if ref.get("hint") else ""
     if got.get("raised") == name:
         return
     if "other" in got:
-        raise AssertionError(f"{what} should raise {name}, but raised {got['other']}")
+        raise AssertionError(f"{what} should raise {name}, but raised {got['other']}{tail}")
     if "returned" in got:
-        raise AssertionError(f"{what} should raise {name}, but returned {got['returned']}")
-    raise AssertionError(f"{what} should raise {name}")
+        raise AssertionError(f"{what} should raise {name}, but returned {got['returned']}{tail}")
+    raise AssertionError(f"{what} should raise {name}{tail}")
+
+
+def _compare_below(value: Any, ref: dict) -> None:
+    what, limit, hint = ref["what"], ref["limit"], ref.get("hint", "")
+    tail = f"; {hint}" if hint else ""
+    if not isinstance(value, dict) or value.get("none"):
+        raise AssertionError(f"{what} is None: did the function forget to `return` its answer?{tail}")
+    try:
+        got = float(np.asarray(_array(value), dtype=np.float64).reshape(()))
+    except (KeyError, TypeError, ValueError):
+        raise AssertionError(f"{what} should be a single number{tail}") from None
+    if not math.isfinite(got):
+        raise AssertionError(f"{what} is {got} (not finite), it should be at most {limit:.3g}{tail}")
+    if got > limit:
+        raise AssertionError(f"{what} is {got:.4g}, above its limit {limit:.3g}{tail}")
 
 
 def _array(data: dict) -> np.ndarray:
@@ -249,14 +305,19 @@ def _compare(got: dict, ref: dict) -> None:
             act = _array(value)
         except (KeyError, TypeError, ValueError):
             raise AssertionError(f"{what}: the check recorded something else for your answer") from None
-        assert_close(act, _array(want), atol=ref["atol"], rtol=ref["rtol"], what=what)
+        try:
+            assert_close(act, _array(want), atol=ref["atol"], rtol=ref["rtol"], what=what)
+        except AssertionError as exc:
+            raise AssertionError(f"{exc}; {ref['hint']}" if ref.get("hint") else str(exc)) from None
+    elif ref["kind"] == "below":
+        _compare_below(value, ref)
     elif ref["kind"] == "equal":
         if value == want:
             return
         if value is None:
             raise AssertionError(f"{what} is None: did the function forget to `return` its answer?")
-        raise AssertionError(ref["hint"] or f"{what} is {_short(_show(value), 160)} but should be "
-                                            f"{_short(_show(want), 160)}")
+        base = f"{what} is {_short(_show(value), 160)} but should be {_short(_show(want), 160)}"
+        raise AssertionError(f"{base}; {ref['hint']}" if ref.get("hint") else base)
     else:
         _compare_raises(value if isinstance(value, dict) else {}, ref)
 
@@ -307,6 +368,9 @@ def reference_main(checks_path: str) -> int:
                 wrong = [r["what"] for r in rec.records if r["kind"] == "raises" and "raised" not in r["value"]]
                 if wrong:
                     raise AssertionError(f"the reference does not raise for {wrong[0]}")
+                for r in rec.records:
+                    if r["kind"] == "below":
+                        _compare_below(r["value"], r)      # the reference must have the property itself
             except Exception as exc:
                 answer = {"error": f"check {c.name!r} fails on the library's reference: {_describe(exc)}"}
                 break
@@ -352,7 +416,7 @@ def reference_records(checks_path: str | os.PathLike, timeout_s: float = 300.0) 
 
 
 class ReferenceUsed(BaseException):
-    """The student's code handed back or called the library's own reference. A BaseException, so that
+    """The student's code handed back or ran the library's own reference. A BaseException, so that
     the student's `except Exception` (or a check's Recorder.raises) cannot swallow it."""
 
 
@@ -361,27 +425,40 @@ def _library_function(obj: Any) -> bool:
             and obj.__module__.startswith("t2f_lite") and not obj.__module__.startswith("t2f_lite.grading"))
 
 
+def _class_functions(cls: type) -> list[types.FunctionType]:
+    return [f for f in vars(cls).values() if _library_function(f)]
+
+
 def reference_functions(reference: Any) -> list[types.FunctionType]:
-    """The library functions behind an exercise's REFERENCE: each entry that is one, and for an adapter
-    written in checks.py (a lambda, a small function), the t2f_lite functions its code names and the
-    function of the stub's name in the t2f_lite modules it names."""
+    """The library functions behind an exercise's REFERENCE: each entry that is one (a library class:
+    its methods), and for an adapter written in checks.py (a lambda, a small function), the t2f_lite
+    functions and classes its code names and the function of the stub's name in the t2f_lite modules
+    it names."""
     found: dict[int, types.FunctionType] = {}
+
+    def add(obj: Any) -> None:
+        if _library_function(obj):
+            found[id(obj)] = obj
+        elif isinstance(obj, type) and obj.__module__.startswith("t2f_lite"):
+            for f in _class_functions(obj):
+                found[id(f)] = f
+
     for stub, entry in vars(reference).items():
-        if _library_function(entry):
-            found[id(entry)] = entry
+        if _library_function(entry) or isinstance(entry, type):
+            add(entry)
             continue
         code, env = getattr(entry, "__code__", None), getattr(entry, "__globals__", {})
         if code is None:
             continue
         for name in code.co_names:
             obj = env.get(name)
-            if _library_function(obj):
-                found[id(obj)] = obj
-            elif isinstance(obj, types.ModuleType) and obj.__name__.startswith("t2f_lite"):
+            if isinstance(obj, types.ModuleType) and obj.__name__.startswith("t2f_lite"):
                 for attr in (*code.co_names, stub):
                     fn = getattr(obj, attr, None)
-                    if _library_function(fn):
-                        found[id(fn)] = fn
+                    if _library_function(fn) or (isinstance(fn, type) and attr in code.co_names):
+                        add(fn)
+            else:
+                add(obj)
     return list(found.values())
 
 
@@ -396,66 +473,150 @@ def _unwrap(obj: Any) -> Any:
             obj = obj.func
         elif isinstance(obj, types.MethodType):
             obj = obj.__func__
-        elif getattr(obj, "__wrapped__", None) is not None:      # a guard has none
+        elif getattr(obj, "__wrapped__", None) is not None:
             obj = obj.__wrapped__
         else:
             return obj
     return obj
 
 
-def _guard(fn: types.FunctionType, student_files: set[str], used: list[str]) -> Callable:
-    """`fn` for every caller except code in the student's file, which gets ReferenceUsed."""
-    label = _label(fn)
-
-    def guard(*args: Any, **kwargs: Any) -> Any:
-        caller = sys._getframe(1).f_code
-        if caller.co_filename in student_files:
-            where = {"<module>": "your file, at import,", "<lambda>": "a lambda of your file"}.get(
-                caller.co_name, f"your {caller.co_name}")
-            message = (f"{where} calls {label}, the library's own reference: a wrapper around the "
-                       "reference is not an implementation (0 points for the checks that reach it)")
-            used.append(message)
-            raise ReferenceUsed(message)
-        return fn(*args, **kwargs)
-
-    guard.__name__, guard.__qualname__, guard.__doc__ = fn.__name__, fn.__qualname__, fn.__doc__
-    guard.__module__ = fn.__module__
-    guard._t2f_reference = label
-    return guard
+def _fingerprint(code: types.CodeType) -> tuple:
+    """What a function's code is, wherever and under whatever file name it was compiled: its name,
+    bytecode, names, variables and constants (nested code objects by their own fingerprint)."""
+    consts = tuple(_fingerprint(c) if isinstance(c, types.CodeType) else (type(c).__name__, c)
+                   for c in code.co_consts)
+    return code.co_name, code.co_code, code.co_names, code.co_varnames, consts
 
 
-def _install_guards(reference: Any, student_path: Path, used: list[str]) -> dict[int, Any]:
-    """Replace every reference function in every loaded t2f_lite module by its guard (module
-    docstring); returns {id of a reference function or of its guard: that guard}."""
-    student_files = {str(student_path), os.path.realpath(student_path)}
-    guards = {}
-    for fn in reference_functions(reference):
-        g = _guard(fn, student_files, used)
-        guards[id(fn)] = guards[id(g)] = g
-    for name, module in list(sys.modules.items()):
-        if not (name == "t2f_lite" or name.startswith("t2f_lite.")) or name.startswith("t2f_lite.grading"):
-            continue
-        for attr, value in list(vars(module).items()):
-            if id(value) in guards and not hasattr(value, "_t2f_reference"):
-                setattr(module, attr, guards[id(value)])
-    return guards
+def _code_objects(module: types.ModuleType) -> set[int]:
+    """The ids of every code object defined in a loaded module's file (functions, lambdas, nested)."""
+    out: set[int] = set()
+
+    def walk(code: types.CodeType) -> None:
+        if id(code) not in out:
+            out.add(id(code))
+            for c in code.co_consts:
+                if isinstance(c, types.CodeType):
+                    walk(c)
+
+    for obj in vars(module).values():
+        if isinstance(obj, types.FunctionType) and obj.__module__ == module.__name__:
+            walk(obj.__code__)
+    return out
 
 
-def _refuse_handed_back(student: types.ModuleType, reference: Any, guards: dict[int, Any],
-                        checks_path: Path, used: list[str]) -> dict[str, str]:
-    """Every stub name of the student's module that is the library's reference (or another library
-    function, or a function of checks.py) rather than a function of the student's file: it is replaced
-    by a function that raises ReferenceUsed with the message. Returns {name: message}."""
-    refused = {}
+_PROCESS_EVENTS = ("os.system", "os.exec", "os.fork", "os.forkpty", "os.posix_spawn", "os.spawn",
+                   "subprocess.Popen", "pty.spawn", "_thread.start_new_thread")
+
+
+def _arm_guard(reference: Any, checks_module: types.ModuleType, student_path: Path, send: Callable[[str], None]):
+    """The guard of the student's process (module docstring). Returns (lend, refuse, armed):
+    `lend(entry)` wraps a REFERENCE entry so the student's file may call it in this check (its
+    `provide`), `refuse(message)` fails the check now, `armed()` is True while the trace function is
+    in place. Everything the trace function uses is bound here, not looked up in this module, so a
+    student file that patches t2f_lite.grading does not change it."""
+    refs = reference_functions(reference)
+    labels = {_fingerprint(fn.__code__): _label(fn) for fn in refs}
+    ref_names = frozenset(fn.__code__.co_name for fn in refs)
+    stub_of = {_label(fn): stub for stub, fn in vars(reference).items() if _library_function(fn)}
+    adapters = frozenset(id(e.__code__) for e in vars(reference).values()
+                         if isinstance(e, types.FunctionType) and not _library_function(e))
+    checks_codes = frozenset(_code_objects(checks_module))
+    student_files = frozenset({str(student_path), os.path.realpath(student_path)})
+    grading_file = __file__
+    refused: list[str] = []
+    lent: dict[int, Any] = {}
+    cache: dict[int, tuple] = {}          # id(code) -> (code, its reference label or "")
+    fingerprint, getframe, settrace, gettrace = _fingerprint, sys._getframe, sys.settrace, sys.gettrace
+    realpath, basename = os.path.realpath, os.path.basename
+    Refused = ReferenceUsed
+
+    def verdict(code: types.CodeType) -> str:
+        hit = cache.get(id(code))
+        if hit is None:
+            label = labels.get(fingerprint(code), "") if code.co_name in ref_names else ""
+            hit = cache[id(code)] = (code, label)
+        return hit[1]
+
+    def lend(entry: Any) -> Callable:
+        def lent_reference(*args: Any, **kwargs: Any) -> Any:
+            return entry(*args, **kwargs)
+        lent[id(entry)] = entry
+        return lent_reference
+
+    lend_code = lend(None).__code__
+    lent.clear()
+
+    def refuse(message: str) -> None:
+        if not refused:
+            refused.append(message)
+            send(message)
+        raise Refused(message)
+
+    def where(frame: Any) -> str:
+        f = frame
+        while f is not None:
+            if f.f_code.co_filename in student_files:
+                name = f.f_code.co_name
+                return {"<module>": "your file, at import,", "<lambda>": "a lambda of your file"}.get(name, f"your {name}")
+            f = f.f_back
+        code = frame.f_code
+        return f"{code.co_name} (code compiled as {basename(code.co_filename)})"
+
+    def tracer(frame: Any, event: str, arg: Any) -> None:
+        label = verdict(frame.f_code)
+        if not label:
+            return None
+        f = frame.f_back
+        while f is not None and (verdict(f.f_code) or id(f.f_code) in adapters):
+            f = f.f_back
+        if f is not None and f.f_code is lend_code and id(f.f_locals.get("entry")) in lent:
+            return None                                   # the check lent this reference to the student
+        caller = frame.f_back
+        if caller is not None and id(caller.f_code) in checks_codes | adapters:
+            stub = stub_of.get(label, label.rsplit(".", 1)[-1])
+            refuse(f"{stub} is {label}, the library's own reference, imported instead of written in your "
+                   "file: the reference handed back is not an answer (0 points for the checks that call it)")
+        refuse(f"{where(caller)} calls {label}, the library's own reference (through an import, a "
+               "reload, getattr or a copy of its code): a wrapper around the reference is not an "
+               "implementation (0 points for the checks that reach it)")
+
+    def audit(event: str, args: tuple) -> None:
+        if not state["armed"]:
+            return
+        if event in ("sys.settrace", "sys.setprofile"):
+            if refused:                                  # CPython unsets a trace function that raised
+                return
+            refuse("your file changed the grader's trace function (sys.settrace): the grader's guard "
+                   "of the reference may not be switched off (0 points for this check)")
+        if event in _PROCESS_EVENTS or event.startswith("os.exec") or event.startswith("os.spawn"):
+            refuse(f"your file starts another process or thread ({event}): the reference could run "
+                   "there, out of the grader's sight (0 points for the checks that reach it)")
+        if event == "object.__setattr__" and len(args) >= 2 and args[1] == "__code__" and \
+                getattr(getattr(args[0], "__code__", None), "co_filename", "") == grading_file:
+            refuse("your file rewrites the grader's own code: 0 points for this check")
+
+    state = {"armed": False}
+    sys.addaudithook(audit)                               # an audit hook cannot be removed
+    settrace(tracer)
+    state["armed"] = True
+    return lend, refuse, (lambda: gettrace() is tracer or bool(refused))
+
+
+def _refuse_handed_back(student: types.ModuleType, reference: Any, checks_path: Path,
+                        refuse: Callable[[str], None]) -> None:
+    """Every stub name of the student's module that is a library function (the reference itself is
+    caught by the trace function; this catches the other library functions, and the checks' own
+    functions) rather than a function of the student's file: it is replaced by a function that fails
+    the check with the message."""
     checks_file = os.path.realpath(checks_path)
+    refs = {id(f) for f in reference_functions(reference)}
     for name in vars(reference):
         obj = getattr(student, name, None)
         target = _unwrap(obj)
-        if obj is None or not callable(obj):
+        if obj is None or not callable(obj) or id(target) in refs:
             continue
-        if id(target) in guards:
-            what = f"{guards[id(target)]._t2f_reference}, the library's own reference"
-        elif _library_function(target):
+        if _library_function(target):
             what = f"the library's {_label(target)}"
         elif isinstance(target, types.FunctionType) and os.path.realpath(target.__code__.co_filename) == checks_file:
             what = f"the checks' own {target.__qualname__}"
@@ -465,12 +626,9 @@ def _refuse_handed_back(student: types.ModuleType, reference: Any, guards: dict[
                    "back is not an answer (0 points for the checks that call it)")
 
         def refusal(*args: Any, _message: str = message, **kwargs: Any) -> Any:
-            used.append(_message)
-            raise ReferenceUsed(_message)
+            refuse(_message)
 
         setattr(student, name, refusal)
-        refused[name] = message
-    return refused
 
 
 # --------------------------------------------------------------------------------------------------
@@ -515,41 +673,58 @@ def _describe(exc: BaseException) -> str:
 
 
 def _child(conn: Any, checks_path: str, index: int | None, student_path: str) -> None:
-    """Child process: import the student's file, run check `index` on it (or only import when None)
-    and send {"records", "error"} back as JSON bytes."""
+    """Child process: import the student's file under the guard, run check `index` on it (or only
+    import when None) and send {"records", "error"} (or {"import_error"}) back as JSON bytes. A
+    refusal is sent the moment it happens; the grader reads only the first answer."""
     _silence_output()
     if "torch" in sys.modules:
         # a forked child cannot use the parent's intra-op thread pool (it would wait on it forever);
         # one thread, as torch's own DataLoader workers do
         sys.modules["torch"].set_num_threads(1)
     rec = Recorder()
-    used: list[str] = []
+    phase = {"key": "import_error"}
+    sent: list[bool] = []
+    send_bytes, dumps = conn.send_bytes, json.dumps
+
+    def send(message: str) -> None:
+        if not sent:
+            sent.append(True)
+            send_bytes(dumps({phase["key"]: _short(message), "records": []}).encode())
+
     try:
-        # the checks and the guards of the reference first: the student's file imports guards
-        checks, reference = _load_checks(Path(checks_path), with_reference=True)
-        guards = _install_guards(reference, Path(student_path), used)
+        module, checks, reference = _load_checks(Path(checks_path), with_reference=True, module=True)
+        check = checks[index] if index is not None else None
+        for name in (check.provide if check is not None else ()):
+            if not hasattr(reference, name):
+                raise ValueError(f"check {check.name!r} provides {name!r}, which REFERENCE does not have")
+        lend, refuse, armed = _arm_guard(reference, module, Path(student_path), send)
     except BaseException as exc:
         conn.send_bytes(json.dumps({"error": _short(f"the exercise's checks failed: {_describe(exc)}")}).encode())
         return
     try:
         student = load_module(student_path)
-        _refuse_handed_back(student, reference, guards, Path(checks_path), used)
+        _refuse_handed_back(student, reference, Path(checks_path), refuse)
+        for name in (check.provide if check is not None else ()):
+            setattr(student, name, lend(getattr(reference, name)))
     except BaseException as exc:
-        conn.send_bytes(json.dumps({"import_error": _short(_describe(exc))}).encode())
+        send(_describe(exc))
         return
+    phase["key"] = "error"
     error = ""
-    if index is not None:
+    if check is not None:
         try:
-            checks[index].fn(student, rec)
+            check.fn(student, rec)
         except BaseException as exc:  # SystemExit, KeyboardInterrupt from student code fail the check too
             error = _short(_describe(exc))
-        if used:                        # even when the student's code caught ReferenceUsed itself
-            error = _short(used[0])
+    if not armed():
+        error = "the grader's guard was switched off during the check (0 points for this check)"
     try:
         data = json.dumps({"records": rec.records, "error": error}).encode()
     except (TypeError, ValueError) as exc:
         data = json.dumps({"records": [], "error": f"the check's records could not be sent: {exc}"}).encode()
-    conn.send_bytes(data)
+    if not sent:
+        sent.append(True)
+        conn.send_bytes(data)
 
 
 def _run_isolated(checks_path: Path, index: int | None, student_path: Path, timeout_s: float) -> dict:
@@ -583,12 +758,13 @@ def _run_isolated(checks_path: Path, index: int | None, student_path: Path, time
     return answer if isinstance(answer, dict) else {"error": "the check's process sent no result"}
 
 
-def _load_checks(checks_path: Path, with_reference: bool = False):
+def _load_checks(checks_path: Path, with_reference: bool = False, module: bool = False):
+    """CHECKS of a checks file (and REFERENCE, and the module itself); ValueError when invalid."""
     try:
-        module = load_module(checks_path)
+        mod = load_module(checks_path)
     except Exception as exc:  # a broken checks.py is an invalid exercise, not a student's failure
         raise ValueError(f"{checks_path} failed to import: {type(exc).__name__}: {exc}") from None
-    checks = getattr(module, "CHECKS", None)
+    checks = getattr(mod, "CHECKS", None)
     if not isinstance(checks, (list, tuple)) or not checks:
         raise ValueError(f"{checks_path} must define CHECKS, a non-empty list of Check(name, points, fn)")
     names = set()
@@ -600,37 +776,91 @@ def _load_checks(checks_path: Path, with_reference: bool = False):
                              f"got {c!r}")
         if not (math.isfinite(c.points) and c.points > 0):
             raise ValueError(f"{checks_path}: check {c.name!r} must be worth a positive number of points")
+        if not (isinstance(getattr(c, "provide", ()), tuple) and all(isinstance(n, str) for n in getattr(c, "provide", ()))):
+            raise ValueError(f"{checks_path}: check {c.name!r}: provide must be a tuple of stub names")
         if c.name in names:
             raise ValueError(f"{checks_path}: two checks are named {c.name!r}")
         names.add(c.name)
     if not with_reference:
         return list(checks)
-    if getattr(module, "REFERENCE", None) is None:
+    if getattr(mod, "REFERENCE", None) is None:
         raise ValueError(f"{checks_path} must define REFERENCE: the library's functions under the "
                          "names of the student's stub")
-    return list(checks), module.REFERENCE
+    return (mod, list(checks), mod.REFERENCE) if module else (list(checks), mod.REFERENCE)
+
+
+LIBRARY_EXERCISES = Path(__file__).resolve().parents[1] / "exercises"
+
+
+def library_exercise(name: str) -> Path:
+    """The library's own copy of exercise `name`: exercises/<name> of the clone this t2f_lite was
+    imported from. FileNotFoundError names the exercises there."""
+    folder = LIBRARY_EXERCISES / name
+    if not (isinstance(name, str) and name and "/" not in name and (folder / "checks.py").is_file()):
+        known = sorted(p.name for p in LIBRARY_EXERCISES.glob("ex*") if (p / "checks.py").is_file())
+        raise FileNotFoundError(f"{name!r} is not one of the library's exercises (in {LIBRARY_EXERCISES}: "
+                                f"{', '.join(known) or 'none'})")
+    return folder
+
+
+def _digest(path: Path) -> str:
+    return hashlib.sha256(path.read_bytes().replace(b"\r\n", b"\n")).hexdigest()
+
+
+def _library_checks(name: str) -> Path:
+    """The library's checks.py of exercise `name`, verified against CHECKS_SHA256 (ValueError if it
+    was changed, with how to restore it)."""
+    path = library_exercise(name) / "checks.py"
+    want = CHECKS_SHA256.get(name)
+    if want is None:
+        raise ValueError(f"exercise {name!r} has no SHA-256 in t2f_lite/grading.py CHECKS_SHA256")
+    if _digest(path) != want:
+        raise ValueError(f"{path} is not the library's checks of {name} (its SHA-256 differs from the one "
+                         "t2f_lite/grading.py records): a changed checks.py grades nothing; restore it "
+                         f"with `git checkout -- exercises/{name}/checks.py`")
+    return path
 
 
 def grade(exercise_dir: str | os.PathLike, student_path: str | os.PathLike | None = None,
           timeout_s: float = 10.0) -> dict:
-    """Grade a student's file against `exercise_dir/checks.py` (the module docstring says how).
+    """Grade a student's file against the library's checks of the exercise (the module docstring
+    says how). `exercise_dir` is the student's exercise folder (or only the exercise's name): its
+    name picks the library's copy of the checks; a checks.py in it that differs is ignored, and the
+    result's "notice" says so. The student's file is `student_path`, default `exercise_dir/student.py`.
 
-    Returns {"exercise", "score", "max_score", "checks": [{"name", "points", "earned", "passed",
-    "message"}]}. Raises ValueError / FileNotFoundError only when the exercise itself is invalid.
+    Returns {"exercise", "score", "max_score", "notice", "checks": [{"name", "points", "earned",
+    "passed", "message"}]}. Raises ValueError / FileNotFoundError only when the exercise is invalid.
     """
-    exercise_dir = Path(exercise_dir)
-    if not exercise_dir.is_dir():
-        raise FileNotFoundError(f"exercise folder not found: {exercise_dir}")
-    checks_path = exercise_dir / "checks.py"
+    folder = Path(exercise_dir)
+    if not folder.is_dir() and (os.sep in str(exercise_dir) or not (LIBRARY_EXERCISES / str(exercise_dir)).is_dir()):
+        raise FileNotFoundError(f"exercise folder not found: {folder}")
+    name = folder.resolve().name
+    checks_path = _library_checks(name)
+    notice = ""
+    own = folder / "checks.py"
+    if own.is_file() and own.resolve() != checks_path.resolve() and _digest(own) != CHECKS_SHA256[name]:
+        notice = (f"{own} differs from the library's checks of {name} ({checks_path}): it is ignored; "
+                  "the library's checks graded your file")
+    student = Path(student_path) if student_path is not None else folder / "student.py"
+    result = grade_checks(checks_path, student, timeout_s)
+    result.update(exercise=name, notice=notice)
+    return result
+
+
+def grade_checks(checks_path: str | os.PathLike, student_path: str | os.PathLike,
+                 timeout_s: float = 10.0) -> dict:
+    """Grade `student_path` against the checks file `checks_path` as it is: for writing a new
+    exercise. `grade` (and `python -m t2f_lite grade`) never takes the checks from the student."""
+    checks_path = Path(checks_path)
     if not checks_path.is_file():
-        raise FileNotFoundError(f"{exercise_dir} is not an exercise: it has no checks.py")
+        raise FileNotFoundError(f"no checks.py at {checks_path}")
     if not (isinstance(timeout_s, (int, float)) and math.isfinite(timeout_s) and timeout_s > 0):
         raise ValueError(f"timeout_s must be a positive number of seconds, got {timeout_s!r}")
     checks = _load_checks(checks_path)
     reference = reference_records(checks_path)        # before any student code runs anywhere
     if len(reference) != len(checks):
         raise ValueError(f"{checks_path}: the reference run recorded {len(reference)} checks of {len(checks)}")
-    student = Path(student_path) if student_path is not None else exercise_dir / "student.py"
+    student = Path(student_path)
 
     import_error = ""
     if not student.is_file():
@@ -657,9 +887,10 @@ def grade(exercise_dir: str | os.PathLike, student_path: str | os.PathLike | Non
         rows.append({"name": check.name, "points": float(check.points),
                      "earned": float(check.points) if passed else 0.0,
                      "passed": passed, "message": message})
-    return {"exercise": exercise_dir.resolve().name,
+    return {"exercise": checks_path.resolve().parent.name,
             "score": float(sum(r["earned"] for r in rows)),
             "max_score": float(sum(r["points"] for r in rows)),
+            "notice": "",
             "checks": rows}
 
 
@@ -672,6 +903,8 @@ def report(result: dict) -> str:
     width = max([len("check")] + [len(r["name"]) for r in result["checks"]])
     width = min(width, 48)
     lines = [f"{result['exercise']}: {result['score']:g} / {result['max_score']:g} points", ""]
+    if result.get("notice"):
+        lines[1:1] = textwrap.wrap("note: " + result["notice"], width=100)
     lines.append(f"  {'check':<{width}}  {'points':>6}  {'earned':>6}  result")
     lines.append(f"  {'-' * width}  {'-' * 6}  {'-' * 6}  ------")
     for r in result["checks"]:

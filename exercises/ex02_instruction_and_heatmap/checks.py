@@ -20,8 +20,15 @@ REFERENCE = types.SimpleNamespace(split_instruction=language.split_instruction,
                                   gaussian_heatmap=dataset.gaussian_heatmap)
 
 
+SPLIT_HINT = ("the property that failed: the split is at the first 'and' that is a word of its own, in "
+              "any letter case, and the segments are stripped; look at word boundaries (README, "
+              "'What to implement')")
+HEAT_HINT = ("the property that failed: a Gaussian of peak 1 centred at (u, v), u the column and v the "
+             "row; look at which axis is which and at sigma (notebook 02, 'Derive')")
+
+
 def _split(s, out: Recorder, text: str) -> None:
-    out.equal(s.split_instruction(text), what=f"split_instruction({text!r})")
+    out.equal(s.split_instruction(text), what=f"split_instruction({text!r})", hint=SPLIT_HINT)
 
 
 def _instructions(seed: int, n: int, wording: str) -> list[str]:
@@ -60,7 +67,9 @@ def split_edge_cases(s, out: Recorder) -> None:
 def split_without_and_raises(s, out: Recorder) -> None:
     for text in ["Grasp the top left corner of the towel", "Grasp the left waistband of the trousers",
                  "Put the hand towel on the band", "Fold the candle", "", "   "]:
-        out.raises(ValueError, s.split_instruction, text, what=f"split_instruction({text!r})")
+        out.raises(ValueError, s.split_instruction, text, what=f"split_instruction({text!r})",
+                   hint="a text without a standalone 'and' (or an empty one) has no place segment; "
+                        "look at 'and' inside words and at empty text")
 
 
 def _check_heatmap(s, out: Recorder, uv, size: int, sigma_px=None) -> None:
@@ -69,8 +78,10 @@ def _check_heatmap(s, out: Recorder, uv, size: int, sigma_px=None) -> None:
     what = f"gaussian_heatmap(uv={tuple(float(x) for x in uv)}, size={size}" + \
         ("" if sigma_px is None else f", sigma_px={sigma_px}") + ")"
     dtype = str(got.dtype) if isinstance(got, np.ndarray) else type(got).__name__
-    out.equal(dtype, what=f"the dtype of {what}", hint=f"{what} has dtype {dtype}; a heatmap is float32")
-    out.close(got, atol=1e-6, rtol=1e-5, what=what)
+    out.equal(dtype, what=f"the dtype of {what}", hint="a heatmap is float32 (np.float32)")
+    out.close(got, atol=1e-6, rtol=1e-5, what=what, hint=HEAT_HINT if sigma_px is not None or size == 224 else
+              "the property that failed: sigma is given in pixels at 224 and scales with the image size "
+              "(README); look at sigma for this size")
 
 
 def heatmap_matches_reference_224(s, out: Recorder) -> None:
@@ -101,7 +112,8 @@ def heatmap_edges_and_given_sigma(s, out: Recorder) -> None:
     out.close(float(h[90, 17]), atol=1e-6, what="the peak h[90, 17] of gaussian_heatmap((17, 90), 128) "
                                                 "(is the row v and the column u?)")
     for bad in ([np.nan, 3.0], [5.0, np.inf]):
-        out.raises(ValueError, s.gaussian_heatmap, np.array(bad), 224, what=f"gaussian_heatmap(uv={bad})")
+        out.raises(ValueError, s.gaussian_heatmap, np.array(bad), 224, what=f"gaussian_heatmap(uv={bad})",
+                   hint="a NaN or infinite centre must be refused, not turned into a NaN map")
 
 
 CHECKS = [

@@ -22,6 +22,15 @@ REFERENCE = types.SimpleNamespace(init_magnitude=peft.dora_init_magnitude, dora_
 SHAPES = [(7, 5, 2), (12, 16, 4), (9, 3, 1)]
 
 
+NORM_HINT = ("the property that failed: one norm per output feature, i.e. per row of the (out x in) "
+             "torch weight (the paper's 'column norm' of its (in x out) W); look at the dim of the norm")
+FORWARD_HINT = ("the property that failed: DoRA eq. 5 computed without building W' (your inputs are the "
+                "reference's; bias and leading dimensions vary); look at notebook 04, section 2")
+GRAD_HINT = ("the property that failed: DoRA section 4.3 treats ||V|| as a constant in backward; the "
+             "forward value is unchanged (notebook 04, section 5)")
+MERGE_HINT = "the property that failed: W' of DoRA eq. 5 for the given m, A, B (notebook 04, section 6)"
+
+
 def _case(seed: int, n_in: int, n_out: int, r: int, init: bool = False, bias: bool = True):
     g = torch.Generator().manual_seed(seed)
     kw = dict(generator=g, dtype=torch.float64)
@@ -29,10 +38,10 @@ def _case(seed: int, n_in: int, n_out: int, r: int, init: bool = False, bias: bo
     b = torch.randn(n_out, **kw) if bias else None
     A = torch.randn(r, n_in, **kw) / n_in ** 0.5
     if init:
-        B, m = torch.zeros(n_out, r, dtype=torch.float64), peft.dora_init_magnitude(W)
+        B, m = torch.zeros(n_out, r, dtype=torch.float64), torch.linalg.vector_norm(W, dim=1)
     else:
         B = 0.5 * torch.randn(n_out, r, **kw)
-        m = peft.dora_init_magnitude(W) * (1 + 0.3 * torch.randn(n_out, **kw))
+        m = torch.linalg.vector_norm(W, dim=1) * (1 + 0.3 * torch.randn(n_out, **kw))
     s = [2.0, 0.5, 2.5][seed % 3]
     return W, b, A, B, m, s
 
@@ -53,7 +62,8 @@ def magnitude_is_row_norm(s, out: Recorder) -> None:
     for seed, (n_in, n_out, r) in enumerate(SHAPES):
         W = _case(seed, n_in, n_out, r)[0]
         out.close(_value(s.init_magnitude(W.clone()), "init_magnitude(W)"), atol=1e-10,
-                  what=f"init_magnitude of a ({n_out} x {n_in}) weight (one norm per output feature)")
+                  what=f"init_magnitude of a ({n_out} x {n_in}) weight (one norm per output feature)",
+                  hint=NORM_HINT)
 
 
 def equals_base_at_init(s, out: Recorder) -> None:
@@ -62,7 +72,9 @@ def equals_base_at_init(s, out: Recorder) -> None:
         x = torch.randn(4, n_in, generator=torch.Generator().manual_seed(100 + seed), dtype=torch.float64)
         y = _value(s.dora_forward(*_copies(x, W, b, A, B, m), sc), "dora_forward")
         out.close(y - F.linear(x, W, b).numpy(), atol=1e-9,
-                  what="dora_forward(x) - (W x + b) with B = 0 and m = ||W|| (it should be 0)")
+                  what="dora_forward(x) - (W x + b) with B = 0 and m = ||W|| (it should be 0)",
+                  hint="the property that failed: at initialisation DoRA is the base layer; look at how "
+                       "m / ||V|| and the bias enter")
 
 
 def forward_matches_reference(s, out: Recorder) -> None:
@@ -74,7 +86,7 @@ def forward_matches_reference(s, out: Recorder) -> None:
             got = s.dora_forward(*_copies(x, W, b, A, B, m), sc)
             out.close(_value(got, "dora_forward"), atol=1e-9, rtol=1e-7,
                       what=f"dora_forward for x {tuple(x.shape)}, r={r}, scaling={sc}, "
-                           f"bias {'given' if bias else 'None'}")
+                           f"bias {'given' if bias else 'None'}", hint=FORWARD_HINT)
 
 
 def gradients_with_norm_detached(s, out: Recorder) -> None:
@@ -93,7 +105,7 @@ def gradients_with_norm_detached(s, out: Recorder) -> None:
             if t.grad is None:
                 raise AssertionError(f"no gradient reached {name}")
             out.close(t.grad.numpy(), atol=1e-9, rtol=1e-7,
-                      what=f"the gradient of {name} (is ||V|| detached, DoRA section 4.3?)")
+                      what=f"the gradient of {name} (is ||V|| detached, DoRA section 4.3?)", hint=GRAD_HINT)
 
 
 def merge_matches_reference(s, out: Recorder) -> None:
@@ -101,7 +113,7 @@ def merge_matches_reference(s, out: Recorder) -> None:
         W, _, A, B, m, sc = _case(seed, n_in, n_out, r)
         got = s.dora_merge(*_copies(W, A, B, m), sc)
         out.close(_value(got, "dora_merge"), atol=1e-10, rtol=1e-8,
-                  what=f"dora_merge for a ({n_out} x {n_in}) weight, r={r}, scaling={sc}")
+                  what=f"dora_merge for a ({n_out} x {n_in}) weight, r={r}, scaling={sc}", hint=MERGE_HINT)
 
 
 def merged_equals_unmerged(s, out: Recorder) -> None:
@@ -112,7 +124,8 @@ def merged_equals_unmerged(s, out: Recorder) -> None:
         _value(merged, "dora_merge")
         y = _value(s.dora_forward(*_copies(x, W, b, A, B, m), sc), "dora_forward")
         out.close(F.linear(x, merged.detach().double(), b).numpy() - y, atol=1e-9, rtol=1e-7,
-                  what="F.linear(x, dora_merge(...), b) - dora_forward(x): merged minus unmerged (it should be 0)")
+                  what="F.linear(x, dora_merge(...), b) - dora_forward(x): merged minus unmerged (it should be 0)",
+                  hint="the property that failed: your merge and your forward must be the same layer")
 
 
 CHECKS = [

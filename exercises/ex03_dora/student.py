@@ -17,12 +17,12 @@ def init_magnitude(weight: torch.Tensor) -> torch.Tensor:
 def dora_forward(x: torch.Tensor, weight: torch.Tensor, bias: torch.Tensor | None,
                  lora_A: torch.Tensor, lora_B: torch.Tensor, magnitude: torch.Tensor,
                  scaling: float) -> torch.Tensor:
-    """DoRA eq. 5 as a forward pass: y = W x + (m/||V|| - 1)(W x) + (m/||V||) s B(A x) + b,
-    V = W + s B A, with ||V|| detached (section 4.3). x (..., in) -> y (..., out)."""
+    """DoRA eq. 5 as a forward pass that never builds W', the norm detached (section 4.3).
+    x (..., in) -> y (..., out)."""
     raise NotImplementedError("dora_forward")
 
 
 def dora_merge(weight: torch.Tensor, lora_A: torch.Tensor, lora_B: torch.Tensor,
                magnitude: torch.Tensor, scaling: float) -> torch.Tensor:
-    """DoRA eq. 5 merged: W' = m V / ||V|| with V = W + s B A; -> (out, in)."""
+    """DoRA eq. 5 merged: the fine-tuned weight W' -> (out, in)."""
     raise NotImplementedError("dora_merge")

@@ -2,7 +2,9 @@
 
 Each check calls an implementation (the student's module, or REFERENCE: the library's own
 t2f_lite.perception.fusion) on seeded random float64 inputs and records what it returns; the grader
-compares the two records (t2f_lite/grading.py). Every call gets copies of the inputs.
+compares the two records (t2f_lite/grading.py). Every call gets copies of the inputs. The checks of
+eqs. 3-8 lend the student's file the reference's attention, so a wrong attention costs only its own
+checks.
 """
 from __future__ import annotations
 
@@ -58,8 +60,11 @@ def attention_plain(s, out: Recorder) -> None:
         g = torch.Generator().manual_seed(seed)
         q, k, v = (torch.randn(2, 3 + seed, 4, generator=g, dtype=torch.float64) for _ in range(3))
         got = _pair(s.attention(q.clone(), k.clone(), v.clone()), "attention")
-        out.close(got[1], atol=1e-9, what="attention weights softmax(QK^T/sqrt d)")
-        out.close(got[0], atol=1e-9, what="attention output (weights @ V)")
+        out.close(got[1], atol=1e-9, what="attention weights softmax(QK^T/sqrt d)",
+                  hint="the property that failed: each row of weights is a softmax over the keys of "
+                       "scaled dot products; look at the scale and the softmax's dim (eq. 4)")
+        out.close(got[0], atol=1e-9, what="attention output (weights @ V)",
+                  hint="the property that failed: the output is the weighted sum of the values")
 
 
 def attention_masked(s, out: Recorder) -> None:
@@ -67,8 +72,11 @@ def attention_masked(s, out: Recorder) -> None:
     q, k, v = (torch.randn(2, 3, 4, generator=g, dtype=torch.float64) for _ in range(3))
     mask = torch.tensor([[True, False, True], [False, False, True]])
     got = _pair(s.attention(q.clone(), k.clone(), v.clone(), mask.clone()), "attention")
-    out.close(got[1], atol=1e-9, what="masked attention weights (a masked key must get weight 0)")
-    out.close(got[0], atol=1e-9, what="masked attention output")
+    out.close(got[1], atol=1e-9, what="masked attention weights (a masked key must get weight 0)",
+              hint="the property that failed: a key whose mask is False gets weight exactly 0 and the "
+                   "others still sum to 1; look at what you do before the softmax")
+    out.close(got[0], atol=1e-9, what="masked attention output",
+              hint="the property that failed: the output of masked attention uses the masked weights")
 
 
 def branch_shape(s, out: Recorder) -> None:
@@ -79,28 +87,33 @@ def branch_shape(s, out: Recorder) -> None:
               hint=f"F_hat should have the shape of F_o {tuple(f_o.shape)} (B, P+1, D), got {f_hat.shape}")
 
 
-def _branch_matches(s, out: Recorder, padded: bool, what: str) -> None:
+def _branch_matches(s, out: Recorder, padded: bool, what: str, hint: str) -> None:
     for seed in range(3):
         f_o, f_l, m = _tokens(seed, padded=padded)
         w = _weights(seed)
         got = _value(s.cross_attention_branch(f_o.clone(), f_l.clone(), m.clone(),
                                               {k: t.clone() for k, t in w.items()}),
                      "cross_attention_branch")
-        out.close(got, atol=1e-8, what=what)
+        out.close(got, atol=1e-8, what=what, hint=hint)
 
 
 def branch_unpadded(s, out: Recorder) -> None:
-    _branch_matches(s, out, False, "F_hat with every language token valid (eqs. 3-8, S_text pooled)")
+    _branch_matches(s, out, False, "F_hat with every language token valid (eqs. 3-8, S_text pooled)",
+                    "the property that failed: eqs. 3-8 with the reference's attention lent to your file; "
+                    "look at which tokens give the queries and which the keys in each direction, the "
+                    "pooling, the projection W^P with its bias, the residual and the LayerNorm")
 
 
 def branch_padded(s, out: Recorder) -> None:
-    _branch_matches(s, out, True, "F_hat with masked language tokens (ignored by S_vis and by the pooling)")
+    _branch_matches(s, out, True, "F_hat with masked language tokens (ignored by S_vis and by the pooling)",
+                    "the property that failed: masked language tokens count nowhere, neither as keys of "
+                    "S_vis nor in the mean over S_text's rows (the attention is the reference's here)")
 
 
 CHECKS = [
     Check("attention: softmax(QK^T / sqrt d) V", 2.0, attention_plain),
     Check("attention with a key mask", 2.0, attention_masked),
-    Check("F_hat has the shape of F_o", 1.0, branch_shape),
-    Check("eqs. 3-8, all tokens valid", 3.0, branch_unpadded),
-    Check("eqs. 3-8 with masked tokens", 2.0, branch_padded),
+    Check("F_hat has the shape of F_o", 1.0, branch_shape, provide=("attention",)),
+    Check("eqs. 3-8, all tokens valid", 3.0, branch_unpadded, provide=("attention",)),
+    Check("eqs. 3-8 with masked tokens", 2.0, branch_padded, provide=("attention",)),
 ]
