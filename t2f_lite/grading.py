@@ -53,6 +53,7 @@ and neither is copying the reference's text by hand, which is plagiarism.
 """
 from __future__ import annotations
 
+import _thread
 import hashlib
 import importlib.util
 import itertools
@@ -64,6 +65,7 @@ import os
 import subprocess
 import sys
 import textwrap
+import threading
 import traceback
 import types
 from dataclasses import dataclass
@@ -502,11 +504,14 @@ def _code_objects(module: types.ModuleType) -> set[int]:
     for obj in vars(module).values():
         if isinstance(obj, types.FunctionType) and obj.__module__ == module.__name__:
             walk(obj.__code__)
+    for check in getattr(module, "CHECKS", ()):               # checks written as lambdas
+        if isinstance(getattr(check, "fn", None), types.FunctionType):
+            walk(check.fn.__code__)
     return out
 
 
 _PROCESS_EVENTS = ("os.system", "os.exec", "os.fork", "os.forkpty", "os.posix_spawn", "os.spawn",
-                   "subprocess.Popen", "pty.spawn", "_thread.start_new_thread")
+                   "subprocess.Popen", "pty.spawn", "_thread.start_new_thread", "_thread.start_joinable_thread")
 
 
 def _arm_guard(reference: Any, checks_module: types.ModuleType, student_path: Path, send: Callable[[str], None]):
@@ -527,8 +532,7 @@ def _arm_guard(reference: Any, checks_module: types.ModuleType, student_path: Pa
     refused: list[str] = []
     lent: dict[int, Any] = {}
     cache: dict[int, tuple] = {}          # id(code) -> (code, its reference label or "")
-    fingerprint, getframe, settrace, gettrace = _fingerprint, sys._getframe, sys.settrace, sys.gettrace
-    realpath, basename = os.path.realpath, os.path.basename
+    fingerprint, settrace, gettrace, basename = _fingerprint, sys.settrace, sys.gettrace, os.path.basename
     Refused = ReferenceUsed
 
     def verdict(code: types.CodeType) -> str:
@@ -561,7 +565,7 @@ def _arm_guard(reference: Any, checks_module: types.ModuleType, student_path: Pa
                 return {"<module>": "your file, at import,", "<lambda>": "a lambda of your file"}.get(name, f"your {name}")
             f = f.f_back
         code = frame.f_code
-        return f"{code.co_name} (code compiled as {basename(code.co_filename)})"
+        return f"your {code.co_name} (compiled as {basename(code.co_filename)})"
 
     def tracer(frame: Any, event: str, arg: Any) -> None:
         label = verdict(frame.f_code)
@@ -596,6 +600,12 @@ def _arm_guard(reference: Any, checks_module: types.ModuleType, student_path: Pa
                 getattr(getattr(args[0], "__code__", None), "co_filename", "") == grading_file:
             refuse("your file rewrites the grader's own code: 0 points for this check")
 
+    def no_threads(*args: Any, **kwargs: Any) -> None:
+        refuse("your file starts another process or thread (a thread): the reference could run there, "
+               "out of the grader's sight (0 points for the checks that reach it)")
+
+    # Python 3.11 has no audit event for a new thread: its low-level start is replaced instead
+    _thread.start_new_thread = _thread.start_new = threading._start_new_thread = no_threads
     state = {"armed": False}
     sys.addaudithook(audit)                               # an audit hook cannot be removed
     settrace(tracer)
@@ -605,18 +615,25 @@ def _arm_guard(reference: Any, checks_module: types.ModuleType, student_path: Pa
 
 def _refuse_handed_back(student: types.ModuleType, reference: Any, checks_path: Path,
                         refuse: Callable[[str], None]) -> None:
-    """Every stub name of the student's module that is a library function (the reference itself is
-    caught by the trace function; this catches the other library functions, and the checks' own
-    functions) rather than a function of the student's file: it is replaced by a function that fails
-    the check with the message."""
+    """Every stub name of the student's module that is a library function or class (the reference
+    itself, another library function, a function of checks.py) rather than a function of the
+    student's file: it is replaced by a function that fails the check with the message (before its
+    arguments are bound, so the message does not depend on the stub's signature)."""
     checks_file = os.path.realpath(checks_path)
-    refs = {id(f) for f in reference_functions(reference)}
+    refs = {id(f): f for f in reference_functions(reference)}
+    copies = {_fingerprint(f.__code__): f for f in refs.values()}     # the reference's code, copied
     for name in vars(reference):
         obj = getattr(student, name, None)
         target = _unwrap(obj)
-        if obj is None or not callable(obj) or id(target) in refs:
+        if obj is None or not callable(obj):
             continue
-        if _library_function(target):
+        methods = _class_functions(target) if isinstance(target, type) else []
+        code = getattr(target, "__code__", None)
+        if id(target) in refs or any(id(f) in refs for f in methods):
+            what = f"{_label(target)}, the library's own reference"
+        elif isinstance(code, types.CodeType) and _fingerprint(code) in copies:
+            what = f"{_label(copies[_fingerprint(code)])}, the library's own reference (a copy of its code)"
+        elif _library_function(target):
             what = f"the library's {_label(target)}"
         elif isinstance(target, types.FunctionType) and os.path.realpath(target.__code__.co_filename) == checks_file:
             what = f"the checks' own {target.__qualname__}"
@@ -835,6 +852,8 @@ def grade(exercise_dir: str | os.PathLike, student_path: str | os.PathLike | Non
     if not folder.is_dir() and (os.sep in str(exercise_dir) or not (LIBRARY_EXERCISES / str(exercise_dir)).is_dir()):
         raise FileNotFoundError(f"exercise folder not found: {folder}")
     name = folder.resolve().name
+    if not folder.is_dir():                            # only the name: the library's own folder
+        folder = LIBRARY_EXERCISES / name
     checks_path = _library_checks(name)
     notice = ""
     own = folder / "checks.py"

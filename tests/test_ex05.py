@@ -21,9 +21,10 @@ def test_containment_validator_loses_the_injection_points():
     rows = _by_name(result)
     assert not rows[INJECTION]["passed"]
     assert "should raise ValueError, but returned" in rows[INJECTION]["message"]
-    assert not rows["parse_plan: canonical plans, errors on invalid"]["passed"]
     assert rows["validate: every template and synonym"]["passed"]  # it is only the strictness
-    assert result["score"] == result["max_score"] - 3.0
+    # parse_plan's check lends the reference's validate: the validator's bug is not counted twice
+    assert rows["parse_plan: canonical plans, errors on invalid"]["passed"]
+    assert result["score"] == result["max_score"] - 2.0
 
 
 def test_dropping_the_same_part_rule_loses_points(tmp_path):

@@ -6,6 +6,7 @@ it) scores 0 with a message naming the reference. Each exercise's own test file 
 its wrong answer loses."""
 from __future__ import annotations
 
+import inspect
 import json
 import re
 from pathlib import Path
@@ -20,7 +21,7 @@ EXERCISES = sorted(p.name for p in (ROOT / "exercises").iterdir() if (p / "check
 
 
 def test_every_exercise_has_both_reference_answers():
-    assert len(EXERCISES) >= 7
+    assert len(EXERCISES) == 10
     for ex in EXERCISES:
         for kind in ("good", "wrong", "patching"):
             assert (SOLUTIONS / f"{ex}_{kind}.py").is_file(), (ex, kind)
@@ -89,13 +90,17 @@ def test_readme_has_the_one_format_and_the_checks_points(ex):
     assert any(call in "".join(c["source"]) for c in cells if c["cell_type"] == "code"), (ex, notebook)
 
 
-def _reference_sources(ex: str) -> dict[str, tuple[str, str]]:
-    """{stub name: (module, function)} of the library function behind each REFERENCE entry."""
+def _reference_sources(ex: str) -> dict[str, tuple[str, str, int]]:
+    """{stub name: (module, function or class, how many positional arguments it takes)} of the
+    library function behind each REFERENCE entry (the one of the stub's name when there is one)."""
     reference = load_module(ROOT / "exercises" / ex / "checks.py").REFERENCE
     out = {}
     for name, entry in vars(reference).items():
-        fn = reference_functions(type(reference)(**{name: entry}))[0]
-        out[name] = (fn.__module__, fn.__name__)
+        fns = reference_functions(type(reference)(**{name: entry}))
+        fn = next((f for f in fns if f.__name__ == name), fns[0])
+        owner = fn.__qualname__.split(".")[0]          # a method of a library class: the class
+        params = list(inspect.signature(fn).parameters)[1 if owner != fn.__name__ else 0:]
+        out[name] = (fn.__module__, owner, len(params))
     return out
 
 
@@ -105,12 +110,12 @@ def test_handing_the_reference_back_scores_zero(ex, form, tmp_path):
     """`from t2f_lite... import f as name` for every stub, or `def name(*a, **k): return f(*a, **k)`:
     every check scores 0 and its message names the library's reference."""
     lines = []
-    for name, (module, fn) in _reference_sources(ex).items():
+    for name, (module, fn, n_args) in _reference_sources(ex).items():
         if form == "import":
             lines.append(f"from {module} import {fn} as {name}")
-        else:
+        else:       # the stub's arguments, as many as the reference takes
             lines += [f"from {module} import {fn} as _ref_{name}", "",
-                      f"def {name}(*args, **kwargs):", f"    return _ref_{name}(*args, **kwargs)", ""]
+                      f"def {name}(*args, **kwargs):", f"    return _ref_{name}(*args[:{n_args}], **kwargs)", ""]
     student = tmp_path / "student.py"
     student.write_text("\n".join(lines) + "\n")
     result = grade(ROOT / "exercises" / ex, student)
@@ -119,3 +124,36 @@ def test_handing_the_reference_back_scores_zero(ex, form, tmp_path):
         assert "the library's own reference" in r["message"], r
         assert ("imported instead of written" if form == "import" else "a wrapper around the reference") \
             in r["message"], r
+
+
+def test_the_readme_map_lists_every_exercise_with_its_notebook():
+    """The exercise column of README.md's map: every exercise once, in the row of the notebook its
+    own README grades it in."""
+    text = (ROOT / "README.md").read_text()
+    rows = [line.split(" | ") for line in text.splitlines() if line.startswith("| ") and "`0" in line]
+    listed = {}
+    for row in rows:
+        notebooks = re.findall(r"`(\d\d_\w+)`", row[2])
+        for ex in re.findall(r"`(ex\d\d_\w+)`", row[3]):
+            assert ex not in listed, ex
+            listed[ex] = notebooks
+    assert sorted(listed) == EXERCISES
+    for ex, notebooks in listed.items():
+        readme = (ROOT / "exercises" / ex / "README.md").read_text()
+        notebook = re.search(r"`notebooks/(\w+)\.ipynb` has this cell", readme).group(1)
+        assert notebook in notebooks, (ex, notebook, notebooks)
+
+
+@pytest.mark.parametrize("ex", EXERCISES)
+def test_readme_states_the_task_not_the_code(ex):
+    """The README names the paper's equation or section and the shapes, folds its hints, and gives
+    no code-ready formula of the reference (checked for the formulas the first READMEs gave)."""
+    text = (ROOT / "exercises" / ex / "README.md").read_text()
+    assert re.search(r"(section|eqs?\.) [IVX0-9]", text), ex
+    hints = text[text.index("## Hints"):text.index("## Grading")]
+    assert "<details>" in hints and "</details>" in hints, ex
+    for formula in ("m / ||V|| - 1", "(u - cx) Z / fx", "J^T (J J^T", "exp(-((col - u)^2",
+                    "c + 2 (r . d) d - r", "masked_fill(~mask"):
+        assert formula not in text, (ex, formula)
+    student = (ROOT / "exercises" / ex / "student.py").read_text()
+    assert "m/||V|| - 1" not in student and "V = W + s B A" not in student

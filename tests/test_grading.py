@@ -4,6 +4,7 @@ and the comparison stay out of the student's reach."""
 from __future__ import annotations
 
 import json
+import shutil
 import subprocess
 import sys
 import textwrap
@@ -113,8 +114,8 @@ def test_a_thin_wrapper_around_the_reference_scores_zero_for_its_checks(tmp_path
                      "bad input raises ValueError"},
              "mask_iou": {"mask_iou matches the reference", "mask_iou edge cases (empty, full, uint8)",
                           "bad input raises ValueError"},
-             "reflect": {"reflect matches the reference", "bad input raises ValueError",
-                         "fold_target matches the reference"},   # the good fold_target calls reflect
+             "reflect": {"reflect matches the reference", "bad input raises ValueError"},
+             # the good fold_target calls reflect, but its check lends it the reference's reflect
              "fold_target": {"fold_target matches the reference"}}[function]
     for name, c in _by_name(r).items():
         if name in calls:
@@ -168,7 +169,7 @@ def test_a_library_function_that_is_not_the_reference_is_an_allowed_helper(tmp_p
                  "    return ur5.dls_step(q, target, damping, max_step)\n")
     r = grading.grade(ex07, p)
     assert r["score"] == 0.0
-    assert all("calls t2f_lite.robot.ur5.dls_step" in c["message"] for c in r["checks"])
+    assert all("calls t2f_lite.robot.ur5.dls_step" in c["message"] for c in r["checks"]), [c["message"] for c in r["checks"]]
 
 
 def test_infinite_loop_times_out_and_costs_only_its_checks(tmp_path):
@@ -251,17 +252,21 @@ def test_missing_student_file_scores_zero(tmp_path):
 
 
 def test_invalid_exercise_is_a_clear_error(tmp_path, capsys):
+    with pytest.raises(FileNotFoundError, match="not one of the library's exercises.*ex01_fold_metrics"):
+        grading.grade(tmp_path)
     with pytest.raises(FileNotFoundError, match="no checks.py"):
-        grading.grade(tmp_path)
+        grading.grade_checks(tmp_path / "checks.py", GOOD)
     (tmp_path / "checks.py").write_text("CHECKS = []\n")
+    with pytest.raises(FileNotFoundError, match="not one of the library's exercises"):
+        grading.grade(tmp_path)          # a checks.py of its own does not make a folder an exercise
     with pytest.raises(ValueError, match="non-empty list"):
-        grading.grade(tmp_path)
+        grading.grade_checks(tmp_path / "checks.py", GOOD)
     (tmp_path / "checks.py").write_text(textwrap.dedent("""
         from t2f_lite.grading import Check
         CHECKS = [Check("one", 1.0, lambda s, out: out.close(s.f(), what="f()"))]
     """))
     with pytest.raises(ValueError, match="must define REFERENCE"):
-        grading.grade(tmp_path)
+        grading.grade_checks(tmp_path / "checks.py", GOOD)
     (tmp_path / "checks.py").write_text(textwrap.dedent("""
         import types
         from t2f_lite.grading import Check
@@ -269,7 +274,7 @@ def test_invalid_exercise_is_a_clear_error(tmp_path, capsys):
         CHECKS = [Check("one", 1.0, lambda s, out: out.close(s.f(), what="f()"))]
     """))
     with pytest.raises(ValueError, match="fails on the library's reference: ZeroDivisionError"):
-        grading.grade(tmp_path)
+        grading.grade_checks(tmp_path / "checks.py", GOOD)
     assert grade_command.main([str(tmp_path / "missing")]) == 2
     assert "exercise folder not found" in capsys.readouterr().err
     with pytest.raises(ValueError, match="timeout_s"):
@@ -353,7 +358,7 @@ def test_checks_using_torch_after_the_parent_used_torch_threads(tmp_path):
         CHECKS = [Check("matmul", 1.0, matmul)]
     """))
     (tmp_path / "student.py").write_text("def square(x):\n    return x @ x\n")
-    r = grading.grade(tmp_path, timeout_s=20.0)
+    r = grading.grade_checks(tmp_path / "checks.py", tmp_path / "student.py", timeout_s=20.0)
     assert r["score"] == 1.0, grading.report(r)
 
 
@@ -395,3 +400,184 @@ def test_the_reference_is_computed_where_the_student_never_ran(tmp_path):
     finally:
         metrics.mpd = orig
     assert after == before and after[0][0]["value"]["data"] != [0.0]
+
+
+# --------------------------------------------------------------------------------------------------
+# the checks are the library's, found by the exercise's name
+
+
+def test_the_library_records_the_sha256_of_every_exercises_checks():
+    """CHECKS_SHA256 is the library's copy: when a checks.py changes on purpose, update it here."""
+    folders = sorted(p for p in (ROOT / "exercises").iterdir() if (p / "checks.py").is_file())
+    assert sorted(grading.CHECKS_SHA256) == [p.name for p in folders]
+    for p in folders:
+        assert grading._digest(p / "checks.py") == grading.CHECKS_SHA256[p.name], \
+            f"update CHECKS_SHA256[{p.name!r}] in t2f_lite/grading.py"
+
+
+def test_a_changed_checks_py_in_the_students_folder_is_ignored(tmp_path):
+    """The student's copy of the folder, its checks.py edited so that every check passes: the
+    library's checks grade the untouched stub (0 points) and the report says the copy was ignored."""
+    folder = tmp_path / "ex01_fold_metrics"
+    shutil.copytree(EX01, folder)
+    (folder / "checks.py").write_text(textwrap.dedent("""
+        import types
+        from t2f_lite.grading import Check
+        REFERENCE = types.SimpleNamespace(mpd=lambda a, b: 0.0)
+        CHECKS = [Check("everything", 10.0, lambda s, out: None)]
+    """))
+    r = grading.grade(folder)
+    assert r["score"] == 0.0 and r["max_score"] == 10.0 and len(r["checks"]) == 7
+    assert "differs from the library's checks of ex01_fold_metrics" in r["notice"]
+    assert "it is ignored" in r["notice"] and "note: " in grading.report(r)
+    shutil.copy(EX01 / "checks.py", folder / "checks.py")          # an identical copy: no notice
+    assert grading.grade(folder, GOOD)["notice"] == ""
+    assert grading.grade("ex01_fold_metrics", GOOD)["score"] == 10.0   # the name alone also works
+
+
+def test_a_changed_library_copy_grades_nothing(tmp_path, monkeypatch, capsys):
+    library = tmp_path / "exercises"
+    shutil.copytree(EX01, library / "ex01_fold_metrics")
+    checks = library / "ex01_fold_metrics" / "checks.py"
+    checks.write_text(checks.read_text().replace("Check(\"mpd matches the reference\", 2.0",
+                                                 "Check(\"mpd matches the reference\", 20.0"))
+    monkeypatch.setattr(grading, "LIBRARY_EXERCISES", library)
+    with pytest.raises(ValueError, match="SHA-256 differs.*git checkout -- exercises/ex01_fold_metrics/checks.py"):
+        grading.grade(library / "ex01_fold_metrics")
+    assert grade_command.main([str(library / "ex01_fold_metrics")]) == 2
+    assert "SHA-256" in capsys.readouterr().err
+
+
+# --------------------------------------------------------------------------------------------------
+# every route to the reference scores 0 for the checks that reach it
+
+MPD_CHECKS = {"mpd matches the reference", "mpd edge cases (0, 3-D, known value)", "bad input raises ValueError"}
+NAMES_MPD = "t2f_lite.sim.metrics.mpd, the library's own reference"
+
+ROUTES = {
+    "import": "from t2f_lite.sim.metrics import mpd\n",
+    "reload": """
+        import importlib
+        import t2f_lite.sim.metrics as M
+
+        def mpd(a, b):
+            return importlib.reload(M).mpd(a, b)
+    """,
+    "import_module": """
+        import importlib
+
+        def mpd(a, b):
+            return importlib.import_module("t2f_lite.sim.metrics").mpd(a, b)
+    """,
+    "getattr": """
+        import t2f_lite.sim.metrics as M
+
+        def mpd(a, b):
+            return getattr(M, "m" + "pd")(a, b)
+    """,
+    "exec-compile-wrapper": """
+        SRC = "import t2f_lite.sim.metrics as M\\ndef mpd(a, b):\\n    return M.mpd(a, b)\\n"
+        exec(compile(SRC, "other.py", "exec"))
+    """,
+    "compile-the-reference-file": """
+        import t2f_lite.sim.metrics as M
+        _ns = {"__name__": "copied"}
+        exec(compile(open(M.__file__).read(), "my_metrics.py", "exec"), _ns)
+        mpd = _ns["mpd"]
+    """,
+    "fresh-module-from-the-file": """
+        import importlib.util
+        import t2f_lite.sim.metrics as M
+        _spec = importlib.util.spec_from_file_location("my_metrics", M.__file__)
+        _m = importlib.util.module_from_spec(_spec)
+        _spec.loader.exec_module(_m)
+
+        def mpd(a, b):
+            return _m.mpd(a, b)
+    """,
+    "code-object-copy": """
+        import types
+        import t2f_lite.sim.metrics as M
+        mpd = types.FunctionType(M.mpd.__code__, M.__dict__, "mpd")
+    """,
+}
+
+
+@pytest.mark.parametrize("route", sorted(ROUTES))
+def test_every_route_to_the_reference_scores_zero_with_its_name(tmp_path, route):
+    """The good solution with mpd replaced by a route to the reference: the checks that reach mpd
+    score 0 with a message naming it, every other check keeps its points."""
+    r = grading.grade(EX01, _student(tmp_path, ROUTES[route]))
+    for name, c in _by_name(r).items():
+        if name in MPD_CHECKS:
+            assert not c["passed"], (route, name)
+            assert NAMES_MPD in c["message"], (route, c["message"])
+        else:
+            assert c["passed"], (route, name, c["message"])
+    assert r["score"] == 10.0 - 2.0 - 1.0 - 1.0
+
+
+@pytest.mark.parametrize("body, says", [
+    ("""
+        import sys
+        import t2f_lite.sim.metrics as M
+
+        def mpd(a, b):
+            sys.settrace(None)            # switch the guard off, then call the reference
+            return M.mpd(a, b)
+    """, "changed the grader's trace function"),
+    ("""
+        import subprocess, sys
+
+        def mpd(a, b):
+            code = "import sys, numpy as np; from t2f_lite.sim.metrics import mpd; print(mpd(np.zeros((1, 2)), np.ones((1, 2))))"
+            return float(subprocess.run([sys.executable, "-c", code], capture_output=True, text=True).stdout)
+    """, "starts another process"),
+    ("""
+        import threading
+        import t2f_lite.sim.metrics as M
+
+        def mpd(a, b):
+            out = []
+            t = threading.Thread(target=lambda: out.append(M.mpd(a, b)))
+            t.start()
+            t.join()
+            return out[0]
+    """, "starts another process or thread"),
+], ids=["settrace-off", "subprocess", "thread"])
+def test_switching_the_guard_off_or_leaving_the_process_scores_zero(tmp_path, body, says):
+    r = grading.grade(EX01, _student(tmp_path, body))
+    checks = _by_name(r)
+    for name in MPD_CHECKS - {"bad input raises ValueError"}:
+        assert not checks[name]["passed"] and says in checks[name]["message"], checks[name]
+    assert checks["mask_iou matches the reference"]["passed"]
+
+
+def test_a_lent_reference_is_only_what_the_check_lends(tmp_path):
+    """fold_target's check lends the reference's reflect: a wrong reflect of the student's costs
+    only reflect's checks, and calling another reference from fold_target is still refused."""
+    r = grading.grade(EX01, _student(tmp_path, """
+        def reflect(points, line_point, line_dir):
+            return np.asarray(points) * 2.0          # wrong, but fold_target's check does not use it
+    """))
+    checks = _by_name(r)
+    assert not checks["reflect matches the reference"]["passed"]
+    assert checks["fold_target matches the reference"]["passed"], checks["fold_target matches the reference"]
+    r = grading.grade(EX01, _student(tmp_path, """
+        from t2f_lite.sim import metrics as _M
+
+        def fold_target(points, pick_xy, place_xy):
+            return _M.fold_target(points, pick_xy, place_xy)
+    """, name="student2.py"))
+    c = _by_name(r)["fold_target matches the reference"]
+    assert not c["passed"] and "t2f_lite.sim.metrics.fold_target, the library's own reference" in c["message"]
+
+
+def test_the_routes_through_the_command_line(tmp_path):
+    """`python -m t2f_lite grade` itself: the reload route scores 0 for mpd's checks."""
+    p = _student(tmp_path, ROUTES["reload"])
+    proc = subprocess.run([sys.executable, "-m", "t2f_lite", "grade", str(EX01), "--student", str(p), "--json"],
+                          capture_output=True, text=True, timeout=300, cwd=ROOT)
+    assert proc.returncode == 0, proc.stderr
+    r = json.loads(proc.stdout)
+    assert r["score"] == 6.0 and all(NAMES_MPD in c["message"] for c in r["checks"] if c["name"] in MPD_CHECKS)
