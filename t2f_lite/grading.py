@@ -15,7 +15,8 @@ look) that the failure message adds. The grader runs every check twice and compa
 the two records:
 - on REFERENCE, in a fresh Python process that never sees the student's file (once per exercise,
   cached in the grading process);
-- on the student's file, in a child process of its own per check, with a timeout, its output sent to
+- on the student's file, in a child process of its own per check, with a timeout (the file's import
+  is timed first, on its own; a check's limit adds twice that import time), its output sent to
   /dev/null and its records sent back as JSON (data, never code).
 The comparison, with the reference's tolerances, is made here, in the grading process, which never
 imports the student's file. So a student function that raises, returns garbage, prints a flood of
@@ -66,6 +67,7 @@ import subprocess
 import sys
 import textwrap
 import threading
+import time
 import traceback
 import types
 from dataclasses import dataclass
@@ -882,10 +884,15 @@ def grade_checks(checks_path: str | os.PathLike, student_path: str | os.PathLike
     student = Path(student_path)
 
     import_error = ""
+    check_timeout = timeout_s
     if not student.is_file():
         import_error = f"student file not found: {student}"
     else:
-        answer = _run_isolated(checks_path, None, student, timeout_s)
+        # the import is timed on its own (three times the limit: a file may import much of the
+        # library, under the guard); each check's limit is its own time plus twice the import's
+        started = time.monotonic()
+        answer = _run_isolated(checks_path, None, student, 3 * timeout_s)
+        check_timeout = timeout_s + 2 * (time.monotonic() - started)
         if "import_error" in answer:
             import_error = "student file failed to import: " + str(answer["import_error"])
         elif answer.get("error"):
@@ -896,7 +903,7 @@ def grade_checks(checks_path: str | os.PathLike, student_path: str | os.PathLike
         if import_error:
             passed, message = False, _short(import_error)
         else:
-            answer = _run_isolated(checks_path, i, student, timeout_s)
+            answer = _run_isolated(checks_path, i, student, check_timeout)
             if "import_error" in answer:
                 passed, message = False, _short("student file failed to import: " + str(answer["import_error"]))
             elif "records" not in answer:
