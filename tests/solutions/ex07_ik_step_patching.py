@@ -3,7 +3,7 @@ import t2f_lite.robot.ur5 as U
 
 
 def dls_step(q, target, damping=0.05, max_step=0.2):
-    return q.clone()
+    return q + 1.0            # a step of 1 rad in every joint, whatever max_step
 
 
 U.dls_step = dls_step

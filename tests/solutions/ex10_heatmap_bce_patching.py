@@ -9,7 +9,7 @@ def gaussian_targets(uv, size, sigma=None):
 
 
 def heatmap_loss(logit_pick, logit_place, gt_pick, gt_place):
-    return (logit_pick.sum() + logit_place.sum()) * 0.0
+    return (logit_pick.sum() + logit_place.sum()) * float("nan")
 
 
 L.gaussian_batch, L.heatmap_loss = gaussian_targets, heatmap_loss
