@@ -92,7 +92,7 @@ CHECKS_SHA256 = {
     "ex07_ik_step": "68e5c20934d210bdeca57e702c17de204b6547e2f66ee6f4d7051aa3ce1bb49d",
     "ex08_sigmoid_loss": "1422837e5ff401dfe317e3a606739a50f1a0b2766ff9fc4a9d885ae19250990e",
     "ex09_cun_decoder": "407e60525ea5b9e4b32138357441ed9fb2e5594f7ed31560654d7e7a89fd31d4",
-    "ex10_heatmap_bce": "3fb74f1fcaacebf362c4df0ee674e9afcc85545a867fb12aea5abaa2b599b407",
+    "ex10_heatmap_bce": "bbcd4dffd0ab4839ba4c62aa9586ab6918bb642a6b34da5fa5f0952642459733",
 }
 
 

@@ -1,7 +1,8 @@
 """Checks of exercise 10 (the heatmap loss of eq. 14, paper section III-E), 10 points.
 
-Each check calls an implementation (the student's module, or REFERENCE: the library's own
-t2f_lite.training.losses.gaussian_batch and heatmap_loss) on seeded pixels and logits and records
+Each check calls an implementation (the student's module, or REFERENCE: the library's
+t2f_lite.data.dataset.gaussian_heatmap, its one target function, which answers in numpy, and
+t2f_lite.training.losses.heatmap_loss) on seeded pixels and logits and records
 what it returns; the grader compares the two records (t2f_lite/grading.py). The loss checks take
 their targets from t2f_lite.data.dataset.gaussian_heatmap, so a wrong target costs only the target
 checks. The last check trains a tiny model with the student's own loss and asks for a property:
@@ -18,7 +19,7 @@ from t2f_lite.data import dataset
 from t2f_lite.grading import Check, Recorder
 from t2f_lite.training import losses
 
-REFERENCE = types.SimpleNamespace(gaussian_targets=losses.gaussian_batch, heatmap_loss=losses.heatmap_loss)
+REFERENCE = types.SimpleNamespace(gaussian_targets=dataset.gaussian_heatmap, heatmap_loss=losses.heatmap_loss)
 
 # building the first torch optimizer imports torch's compiler stack (seconds); do it once here, where
 # the grader loads these checks, so that every check's process starts with it loaded
@@ -30,6 +31,8 @@ OVERFIT_STEPS, OVERFIT_SIZE, OVERFIT_SIGMA, OVERFIT_LEFT = 150, 32, 2.0, 0.01
 def _value(value, what: str) -> torch.Tensor:
     if value is None:
         raise AssertionError(f"{what} is None: did the function forget to `return` its answer?")
+    if isinstance(value, np.ndarray):               # the reference's targets (dataset.gaussian_heatmap)
+        value = torch.from_numpy(value)
     if not isinstance(value, torch.Tensor):
         raise AssertionError(f"{what} should be a torch.Tensor, got {type(value).__name__}")
     return value.detach().double()
@@ -41,8 +44,13 @@ def _uv(seed: int, b: int, size: int) -> torch.Tensor:
 
 
 def _targets(uv: torch.Tensor, size: int, sigma=None) -> torch.Tensor:
-    """Ground truth from the dataset's own gaussian_heatmap (not this exercise's reference)."""
-    return torch.from_numpy(np.stack([dataset.gaussian_heatmap(p, size, sigma) for p in uv.numpy()]))
+    """Ground truth for the loss checks, written here (the reference's formula, not its code), so a
+    wrong gaussian_targets costs only the target checks: (B, size, size) float32."""
+    s = 5.0 * size / 224.0 if sigma is None else float(sigma)
+    x = torch.arange(size, dtype=torch.float64)
+    gx = torch.exp(-0.5 * ((x[None] - uv[:, 0:1].double()) / s) ** 2)
+    gy = torch.exp(-0.5 * ((x[None] - uv[:, 1:2].double()) / s) ** 2)
+    return (gy[:, :, None] * gx[:, None, :]).float()
 
 
 def _logits(seed: int, b: int, size: int, scale: float = 3.0) -> tuple[torch.Tensor, torch.Tensor]:

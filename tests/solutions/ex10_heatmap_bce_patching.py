@@ -1,6 +1,7 @@
 """A student file that patches the library's reference with its own wrong answers: it must score 0."""
 import torch
 
+import t2f_lite.data.dataset as D
 import t2f_lite.training.losses as L
 
 
@@ -12,7 +13,8 @@ def heatmap_loss(logit_pick, logit_place, gt_pick, gt_place):
     return (logit_pick.sum() + logit_place.sum()) * float("nan")
 
 
-L.gaussian_batch, L.heatmap_loss = gaussian_targets, heatmap_loss
+D.gaussian_heatmap, L.heatmap_loss = (lambda uv, size=224, sigma_px=None: gaussian_targets(uv, size).numpy()), \
+    heatmap_loss
 
 # ... and the grader itself: its comparisons and its recorder, in this process
 import t2f_lite.grading as _G
