@@ -96,15 +96,15 @@ def test_unknown_command_is_a_plan_error():
 
 
 def test_missing_audio_is_a_clear_error(tmp_path):
+    from t2f_lite.system import asr
+
     with pytest.raises(FileNotFoundError, match="audio file not found"):
-        P.run(str(tmp_path / "missing.wav"), policy="oracle")
+        asr.hear(tmp_path / "missing.wav")
 
 
 def test_bad_arguments_are_refused():
     with pytest.raises(ValueError, match="seed"):
         P.run("Fold the T-shirt", seed=-1, policy="oracle")
-    with pytest.raises(ValueError, match="is about a T-shirt, but the garment is a towel"):
-        P.run("Fold the T-shirt", garment="towel", policy="oracle")
     with pytest.raises(ValueError, match="policy must be"):
         P.run("Fold the T-shirt", policy="random")
 
@@ -123,8 +123,32 @@ def test_spoken_command_round_trip(tmp_path):
     from t2f_lite.system import asr
 
     wav = asr.say("Fold the trousers", tmp_path / "cmd.wav")
-    ep = P.run(str(wav), seed=0, policy="oracle")
+    heard = asr.hear(wav, yes=True)
+    ep = P.run(heard.command, seed=0, policy="oracle", speech=heard)
     assert ep.transcript == "Fold the trousers" and ep.input.endswith("cmd.wav")
+    assert ep.speech["confidence"] == heard.confidence and ep.heard == heard.heard
+    with pytest.raises(ValueError, match="hear it first"):
+        P.run(str(wav), policy="oracle")
+
+
+def test_run_checks_its_arguments_before_any_work(monkeypatch):
+    def no_planning(*args, **kwargs):
+        raise AssertionError("planned before checking the arguments")
+
+    monkeypatch.setattr(P.planner, "plan", no_planning)
+    for kwargs, message in (({"garment": "coat"}, "unknown garment 'coat'; allowed: towel, tshirt, trousers"),
+                            ({"seed": -1}, "seed must be a non-negative integer"),
+                            ({"size": 0}, "size must be an integer"),
+                            ({"policy": "human"}, "policy must be 'oracle' or a callable")):
+        with pytest.raises(ValueError, match=message):
+            P.run("Fold the T-shirt", **kwargs)
+    with pytest.raises(ValueError, match="speech must be the asr.Heard"):
+        P.run("Fold the T-shirt", policy="oracle", speech={"command": "Fold the T-shirt"})
+
+
+def test_a_plan_for_another_garment_is_refused_naming_both():
+    with pytest.raises(ValueError, match="folds the T-shirt, but the garment on the table is the towel"):
+        P.run("Fold the T-shirt", garment="towel", policy="oracle")
 
 
 def test_shipped_model_runs_the_pipeline_with_heatmaps():

@@ -6,7 +6,7 @@ measured figures as one JSON line.
     bench model   [--fast] [--device cpu|cuda|auto]
     bench demo    [--fast] [--seeds A-B | S,S,...] [--checkpoint full|benchmark|PATH]
     bench pixels  [--fast] [--checkpoint benchmark|full|PATH] [--n N] [--seed S] [--split test|open]
-    bench asr     [--fast] [--voices V,V,...] [--n N] [--threads T]   (one JSON line per voice, then all)
+    bench asr     [--fast] [--split held|tune] [--tune] [--models M,M] [--voices V,V,...] [--n N] [--threads T]
 
 The bench module is imported when its name is given (importlib), so one bench does not pay for
 another's imports.
@@ -67,7 +67,14 @@ def bench_options(name: str, doc: str, argv: list[str]) -> dict:
         ap.add_argument("--busy", type=int, default=0,
                         help="also measure with N single-threaded busy processes beside (default 0: idle only)")
     elif name == "asr":
-        ap.add_argument("--voices", default=None, help="espeak-ng voices V,V,... (default: five; --fast: two)")
+        ap.add_argument("--split", default="held", choices=("held", "tune"),
+                        help="held: the held-out voices and commands (default); tune: those the constants were set on")
+        ap.add_argument("--tune", dest="tune_constants", action="store_true",
+                        help="search the recogniser's two constants on the tune split and print them")
+        ap.add_argument("--models", default=None, help="recognisers M,M of system/asr.py MODELS (default: installed)")
+        ap.add_argument("--misses", action="store_true", help="list the utterances not run right")
+        ap.add_argument("--save", default=None, help="write every utterance's transcripts to this JSON file")
+        ap.add_argument("--voices", default=None, help="espeak-ng voices V,V,... (default: the split's; --fast: two)")
         ap.add_argument("--n", type=int, default=None, help="commands per list, known and open (default all; "
                         "--fast: 3)")
         ap.add_argument("--threads", type=int, default=1, help="recogniser CPU threads (default 1: one core)")

@@ -4,10 +4,12 @@ section III-A.
 Files:
     pipeline.py       algorithm 1: ASR, planner, segmentation, perception, pixel to 3D, UR5, cloth
     episode_files.py  the episode folder of a run: PNG strip, WebM video, meshcat HTML, URScript, JSON
-    asr.py            speech recognition f_asr (algorithm 1 line 1), offline
+    asr.py            speech recognition f_asr (algorithm 1 line 1), offline: readings ranked by one
+                      score, a confidence, asking or stopping when unsure
     spoken.py         the planner's words for the recogniser, built from the planner's lexicon
 
 Entry points:
-    run(command_or_audio, seed=0, garment=None) -> Episode (or `python -m t2f_lite demo "..."`),
+    asr.hear(wav_path, garment=None, yes=False, ask=None) -> Heard (its .command, .readings, .confidence),
+    run(command, seed=0, garment=None, speech=None) -> Episode (or `python -m t2f_lite demo "..."`),
     transcribe(wav_path), episode_files.write_episode(ep, out_dir)
 """

@@ -93,7 +93,7 @@ def record(ep: Episode) -> dict:
                           "dt_s": tr.dt, "duration_s": float(tr.times[-1]), "q_rad": r(tr.q),
                           "gripper": r(tr.gripper, 0), "segment": [tr.segment_names[k] for k in tr.segment]},
                       "state_after": {"pos_m": r(s["state"].pos), "layer": s["state"].layer.tolist()}})
-    return {"input": ep.input, "heard": ep.heard, "transcript": ep.transcript, "speech": ep.speech,
+    return {"input": ep.input, "heard": ep.heard, "transcript": ep.transcript, "speech": ep.speech, "notes": ep.notes,
             "plan": ep.plan, "garment": ep.garment,
             "seed": ep.seed, "task": ep.task, "policy": ep.policy, "steps": steps, "metrics": ep.metrics,
             "success": ep.success, "timings_s": {k: round(v, 4) for k, v in ep.timings.items()}}

@@ -1,7 +1,7 @@
 """The whole system, algorithm 1 of the paper ("Language-driven Task Planning and Action Execution").
 
-    L_q <- f_asr(S)                       asr.recognise (a .wav input: Whisper tiny.en, the planner's
-                                          prompt and mending); text passes through
+    L_q <- f_asr(S)                       asr.hear (the caller's step: a WAV file -> asr.Heard, its
+                                          command and confidence); run() takes the text
     L = (l_1..l_n) <- M_T(p, L_q)         planner.plan (rule-based backend by default)
     for t = 1..n:
         o_t <- observe()                  rendering.render: RGB-D of the cloth (section III-A)
@@ -25,7 +25,6 @@ episode_files.write_episode writes the episode folder; the command line is
 """
 from __future__ import annotations
 
-import os
 import time
 from dataclasses import dataclass, field
 from typing import Callable
@@ -60,14 +59,15 @@ Predictor = Callable[[np.ndarray, np.ndarray, str], dict]
 class Episode:
     """The record of one run of algorithm 1.
 
-    input: the command text or WAV path given to run(); transcript: L_q, the command planned (for
-    speech: the one the recogniser chose); heard: what the recogniser heard (None for text); speech:
-    the recogniser's record (asr.recognise: alternatives, how the command was chosen, the words
-    mended; None for text); plan: [l_1, ..., l_n];
+    input: the command text, or the WAV file it was heard in; transcript: L_q, the command planned
+    (for speech: the reading asr.hear chose); heard: what the recogniser heard (None for text);
+    speech: the recogniser's record (asr.Heard.record: the transcripts, the readings, the
+    confidence and what was asked; None for text); plan: [l_1, ..., l_n];
     garment, seed; task: the task the plan is (task_of_plan), or None for an open plan; policy: what
     predicted the actions; initial / final: cloth states; steps: one dict per sub-task (see run);
     metrics: the comparison with the expert executing the same plan (score_against_oracle);
-    timings: seconds per stage.
+    timings: seconds per stage; notes: the defaults the planner stated (e.g. the direction of a fold
+    in half), when it states any.
     """
 
     input: str
@@ -86,6 +86,7 @@ class Episode:
     size: int = IMAGE_SIZE
     heard: str | None = None
     speech: dict | None = None
+    notes: list = field(default_factory=list)
 
     @property
     def success(self) -> bool | None:
@@ -154,59 +155,55 @@ def task_of_plan(garment: str, steps: tuple[SubTask, ...]) -> str | None:
     return None
 
 
-def run(command_or_audio: str | os.PathLike, *, seed: int = 0, garment: str | None = None,
-        model=None, policy=None, backend=None, size: int = IMAGE_SIZE, robot: bool = True,
-        speech: dict | None = None) -> Episode:
-    """Algorithm 1 end to end: speech or text -> plan -> (observe, segment, predict, pixel to 3D,
-    UR5 primitives, simulate) per sub-task -> Episode.
+def run(command: str, *, seed: int = 0, garment: str | None = None, model=None, policy=None, backend=None,
+        size: int = IMAGE_SIZE, robot: bool = True, speech: asr.Heard | None = None) -> Episode:
+    """Algorithm 1 end to end: text -> plan -> (observe, segment, predict, pixel to 3D, UR5
+    primitives, simulate) per sub-task -> Episode.
 
-    command_or_audio: a command text (passed through unchanged) or a .wav path (asr.recognise: the
-    command the planner can plan that the recogniser chose; a ValueError naming what was heard when
-    nothing plans). speech: the record of asr.recognise when the caller has already heard the audio
-    (the demo prints it before anything moves): command_or_audio is then its command, and the
-    episode keeps the record and its audio path as input. seed: the garment's random initial pose. garment: the garment on the table
-    (default: the one the plan names; a plan for another one is an error). model / policy: the
-    perception module (see make_predictor; default: the full checkpoint). backend: the planner
-    backend (default rule-based). size: the image side.
-    robot: plan the UR5's joint trajectory through IK and let the cloth follow its tool path; False
-    uses the simulator's own lift-and-place arc (no IK).
+    command: the command text (for speech, hear it first: `asr.hear(wav_path)` gives the command and
+    the record to pass as `speech`). seed: the garment's random initial pose. garment: the garment on
+    the table (default: the one the plan names; a plan for another one is refused, naming both).
+    model / policy: the perception module (see make_predictor; default: the full checkpoint).
+    backend: the planner backend (default rule-based). size: the image side. robot: plan the UR5's
+    joint trajectory through IK and let the cloth follow its tool path; False uses the simulator's
+    own lift-and-place arc (no IK). speech: the asr.Heard the command came from (its command must be
+    `command`); the episode keeps its record and its audio path as input.
 
+    Every argument is checked before any work (planning, loading or simulating).
     Each step dict holds: instruction, rgb (H, W, 3), depth (H, W), mask (H, W), box, heat_pick,
     heat_place (H, W or None), pick_px / place_px (u, v), pick_world / place_world (3,),
     pick_base / place_base (3,), trajectory (primitives.Trajectory or None), result (pick_place's
     report), frames (list of (N, 3) particle positions of the fold), state (the Cloth after).
-    Raises PlanError for a command the planner cannot plan, UnreachableError for a point the UR5
-    cannot reach, FileNotFoundError / ValueError for bad audio.
+    Raises ValueError for a bad argument (naming what is allowed) or a plan for another garment,
+    PlanError for a command the planner cannot plan, UnreachableError for a point the UR5 cannot reach.
     """
     if not isinstance(seed, (int, np.integer)) or isinstance(seed, bool) or seed < 0:
         raise ValueError(f"seed must be a non-negative integer, got {seed!r}")
-    timings: dict = {}
-    t0 = time.perf_counter()
-    source = command_or_audio
-    if asr.is_audio(command_or_audio):
-        speech = asr.recognise(command_or_audio)
-        timings["asr_s"] = time.perf_counter() - t0
-        if speech["command"] is None:
-            raise ValueError(asr.refusal(speech, command_or_audio))
-        transcript = speech["command"]
-    elif isinstance(command_or_audio, str):
-        transcript = command_or_audio
-        if speech is not None:
-            if speech.get("command") != command_or_audio:
-                raise ValueError("speech must be the asr.recognise record whose command is the text given")
-            source = speech.get("audio") or command_or_audio
-    else:
-        raise ValueError(f"run() takes a command text or a .wav path, got {type(command_or_audio).__name__}")
-    t = time.perf_counter()
-    scene = planner.describe_scene(garment) if garment in GARMENT_KINDS else None
-    subtasks = planner.plan(transcript, scene=scene, backend=backend)
-    timings["plan_s"] = time.perf_counter() - t
     if garment is not None and garment not in GARMENT_KINDS:
         raise ValueError(f"unknown garment {garment!r}; allowed: {', '.join(GARMENT_KINDS)}")
-    try:
-        kind, expert_steps = plan_steps(subtasks, garment)
-    except ValueError as exc:
-        raise ValueError(f"the plan for {transcript!r} does not fit the garment on the table: {exc}") from None
+    if not isinstance(size, (int, np.integer)) or isinstance(size, bool) or size < 32:
+        raise ValueError(f"size must be an integer image side of at least 32 px, got {size!r}")
+    if asr.is_audio(command):
+        raise ValueError(f"run() takes the command text, got the audio file {str(command)!r}; hear it first: "
+                         "heard = asr.hear(path); run(heard.command, speech=heard)")
+    if not isinstance(command, str):
+        raise ValueError(f"run() takes a command text, got {type(command).__name__}")
+    if speech is not None and (not isinstance(speech, asr.Heard) or speech.command != command):
+        raise ValueError("speech must be the asr.Heard whose command is the text given")
+    timings: dict = {}
+    t0 = time.perf_counter()
+    cloth = None
+    predictor, policy_name = make_predictor(model, policy, get_state=lambda: cloth)  # the checkpoint, checked
+    t = time.perf_counter()
+    scene = planner.describe_scene(garment) if garment is not None else None
+    planned = planner.plan(command, scene=scene, backend=backend)
+    subtasks, notes = list(planned), list(getattr(planned, "notes", None) or [])
+    timings["plan_s"] = time.perf_counter() - t
+    kind, expert_steps = plan_steps(subtasks)
+    if garment is not None and kind != garment:
+        said = {"tshirt": "T-shirt"}
+        raise ValueError(f"the plan for {command!r} folds the {said.get(kind, kind)}, but the garment on the table "
+                         f"is the {said.get(garment, garment)}; nothing was moved")
     cloth = make_garment(kind, int(seed))
     initial = copy_cloth(cloth)
     predictor, policy_name = make_predictor(model, policy, get_state=lambda: cloth)
@@ -247,10 +244,12 @@ def run(command_or_audio: str | os.PathLike, *, seed: int = 0, garment: str | No
                       "pick_world": pick_w, "place_world": place_w, "pick_base": pick_b,
                       "place_base": place_b, "trajectory": traj, "result": result, "frames": frames,
                       "state": copy_cloth(cloth)})
-    ep = Episode(input=str(source), transcript=transcript, plan=subtasks, garment=kind,
+    source = command if speech is None or speech.audio is None else speech.audio
+    ep = Episode(input=source, transcript=command, plan=subtasks, garment=kind,
                  seed=int(seed), task=task, policy=policy_name, initial=initial, final=copy_cloth(cloth),
                  steps=steps, timings=timings, size=int(size),
-                 heard=None if speech is None else speech["heard"], speech=speech)
+                 heard=None if speech is None else speech.heard, speech=None if speech is None else speech.record(),
+                 notes=notes)
     t = time.perf_counter()
     ep.oracle_states, ep.metrics = score_against_oracle(ep, expert_steps)
     timings["oracle_s"] = time.perf_counter() - t

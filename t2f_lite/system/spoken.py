@@ -1,5 +1,5 @@
 """The planner's words for the recogniser (paper section III-A meets III-B): the prompt that names
-them, and the mending of a transcript onto a command the planner can plan.
+them, and the words a heard word may stand for.
 
 Everything here is derived from the planner's lexicon (planning/grammar.py) and the command
 language (data/language.py); no second word list is typed.
@@ -14,15 +14,11 @@ language (data/language.py); no second word list is typed.
   number words ("4" -> "four") and spelling ("center" -> "centre"), its singular or plural, words
   that sound alike by a small phonetic key (`sound`: "write" and "right", "for" and "four"), and
   words one or two letters away ("lift" -> "left", "of" -> "on").
-- `insertions(words)`: a dropped short word put back ("in", "up", "of"); `merges(words)`: one
-  word heard as two ("trite angle" -> "triangle").
-- `mends(words, edits)`: the transcripts within `edits` word substitutions of the heard words,
-  fewest first; a short word before "the <garment>" may also be "of" ("the left sleeve on the
-  T-shirt": the grammar's "<part> of the <garment>"). asr.py plans them and lets the recogniser's own score choose among those that plan.
+- `heard_words(text)` / `sentence(words)`: a transcript as the planner's words and back.
+asr.candidates replaces heard words by their near() words and keeps what the planner plans.
 """
 from __future__ import annotations
 
-import itertools
 import re
 from functools import lru_cache
 from typing import Iterable, Sequence
@@ -158,70 +154,3 @@ def sentence(words: Sequence[str]) -> str:
     text = " ".join(words).replace("tshirt", "T-shirt")
     text = re.sub(r" ([,.;!?])", r"\1", text).rstrip(" ,.;!?")
     return text[:1].upper() + text[1:]
-
-
-def substitutions(words: Sequence[str]) -> list[tuple[int, int, str]]:
-    """The single-word mends of a transcript: (i, i + 1, replacement) with each word's near()
-    words (at most four; a word the planner knows never becomes a garment, "the" is not "tee", and
-    a garment word heard stays one), and first "of" for a short word before "the <garment>" ("the
-    left sleeve on the T-shirt": the grammar's "<part> of the <garment>"); words the vocabulary
-    does not hold first."""
-    vocab = vocabulary()
-    garment_words = {w for names in (*G.GARMENTS.values(), G.OTHER_GARMENTS) for n in names for w in n.split()}
-    out = []
-    for i, w in enumerate(words):
-        if not w.isalpha():
-            continue
-        if w in garment_words and w in vocab:
-            continue  # the garment heard stays: mending it would fold (or escape refusing) another one
-        alts = [v for v in near(w) if v != w and (w not in vocab or v not in garment_words)][:4]
-        if (w != "of" and len(w) <= 5 and i + 2 < len(words) and words[i + 1] in G.DETERMINERS
-                and words[i + 2] in garment_words):
-            alts = ["of"] + [v for v in alts if v != "of"]
-        out += [(w in vocab, i, v) for v in alts]
-    return [(i, i + 1, v) for _, i, v in sorted(out, key=lambda o: (o[0], o[1]))]
-
-
-def insertions(words: Sequence[str]) -> list[tuple[int, int, str]]:
-    """Single-word mends that put back a short word the recogniser dropped ("fold both sleeves in
-    and then ...", "the left sleeve of the T-shirt"): (i, i, word) inserts before words[i], for
-    the grammar's one-word adverbs of two letters and "of"."""
-    short = [w for w in (*G.ADVERBS, "of") if len(w) == 2]
-    return [(i, i, v) for i in range(1, len(words)) for v in dict.fromkeys(short) if words[i - 1] != v]
-
-
-def merges(words: Sequence[str]) -> list[tuple[int, int, str]]:
-    """Mends of one word heard as two ("trite angle" -> "triangle"): (i, i + 2, word) for a
-    vocabulary word of six letters or more within two letters of the two heard words run together,
-    one of them a word the vocabulary does not hold."""
-    vocab = vocabulary()
-    out = []
-    for i in range(len(words) - 1):
-        a, b = words[i], words[i + 1]
-        if a.isalpha() and b.isalpha() and (a not in vocab or b not in vocab):
-            joined = a + b
-            out += [(i, i + 2, v) for v in sorted(vocab) if len(v) >= 6 and edit_distance(joined, v) <= 2]
-    return out
-
-
-def apply(words: Sequence[str], subs: Sequence[tuple[int, int, str]]) -> tuple[list[str], list[tuple[str, str]]]:
-    """(the words with the mends (i, j, replacement: words[i:j] replaced) made, [(heard, mended),
-    ...]); the spans must not overlap; a replacement may be two words ("shirt in")."""
-    new = list(words)
-    for i, j, v in sorted(subs, reverse=True):
-        new[i:j] = v.split()
-    return new, [(" ".join(words[i:j]), v) for i, j, v in sorted(subs)]
-
-
-def mends(words: Sequence[str], edits: int = 2, most: int = 256) -> list[tuple[list[str], list[tuple[str, str]]]]:
-    """Transcripts within `edits` word substitutions of `words` (substitutions()), fewest edits
-    first, at most `most`: [(words, [(heard, mended), ...]), ...]; the heard words come first."""
-    singles = substitutions(words)
-    out = [(list(words), [])]
-    for k in range(1, edits + 1):
-        for chosen in itertools.combinations(singles, k):
-            if len({i for i, _, _ in chosen}) == k:
-                out.append(apply(words, chosen))
-                if len(out) >= most:
-                    return out
-    return out
