@@ -164,7 +164,7 @@ def test_an_unsure_reading_is_asked_or_stops_and_what_was_asked_is_kept():
     unsure = [("Fold the left sleeve of the T-shirt to the centre.", -0.10),
               ("Fold the right sleeve of the T-shirt to the centre.", -0.10 - asr.CONFIDENCE / 2)]
     h = _heard(unsure)
-    assert h.confidence < asr.CONFIDENCE and not h.sure()
+    assert h.confidence <= asr.CONFIDENCE and not h.sure()
     with pytest.raises(asr.NotHeard, match="not sure what was said in x.wav.*--yes") as caught:
         asr.confirm(h, source="x.wav")
     assert caught.value.kind == "unsure" and "nothing was moved" in str(caught.value)
@@ -259,7 +259,7 @@ def test_demo_without_a_terminal_stops_on_an_unsure_reading_unless_yes(tmp_path,
     assert not (tmp_path / "d" / "episode.json").exists()
     assert demo.main(args + ["--yes"]) == 0
     rec = json.loads((tmp_path / "d" / "episode.json").read_text())
-    assert rec["speech"]["asked"]["answer"] == "--yes" and rec["speech"]["confidence"] < asr.CONFIDENCE
+    assert rec["speech"]["asked"]["answer"] == "--yes" and rec["speech"]["confidence"] <= asr.CONFIDENCE
     assert demo.main(args + ["--yes", "--garment", "towel"]) == 3
     assert "a plan for the T-shirt, but the garment on the table is the towel" in capsys.readouterr().err
 

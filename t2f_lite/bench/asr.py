@@ -40,7 +40,7 @@ from t2f_lite.system import asr, spoken
 TUNE_VOICES = ("en-gb-x-rp", "en-us+f3", "en-029")
 HELD_VOICES = ("en-gb-scotland", "en-us-nyc", "en-gb-x-gbclan", "en-gb-x-gbcwmd")
 FAST_N = 3
-EDIT_GRID = (0.0, 0.02, 0.05, 0.1, 0.15, 0.2, 0.3, 0.5, 1.0)
+EDIT_GRID = (0.05, 0.1, 0.15, 0.2, 0.3)
 CONFIDENCE_GRID = tuple(round(0.02 * k, 2) for k in range(26))
 
 

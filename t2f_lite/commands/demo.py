@@ -2,7 +2,7 @@
 system/pipeline.py); writes the episode folder.
 
 Speech (--audio F.wav, or --say: espeak-ng speaks the command first): asr.hear prints what the
-recogniser heard, the command it read and its confidence before anything moves. Below
+recogniser heard, the command it read and its confidence before anything moves. At or below
 asr.CONFIDENCE it asks "Did you mean: ...? [y/N]" when stdin is a terminal; without one it stops
 (exit 3) unless --yes is given. --garment names the garment on the table: a plan for another one is
 refused, naming both. The episode record keeps what was heard, the readings, the confidence and
@@ -45,7 +45,7 @@ def main(argv: list[str]) -> int:
     ap.add_argument("--garment", default=None, choices=GARMENT_KINDS,
                     help="the garment on the table; a plan for another one is refused (default: the plan's)")
     ap.add_argument("--yes", action="store_true", help="run an unsure spoken reading without asking "
-                    f"(below confidence {asr.CONFIDENCE:g}; without a terminal the demo otherwise stops)")
+                    f"(confidence at or below {asr.CONFIDENCE:g}; without a terminal the demo otherwise stops)")
     ap.add_argument("--policy", default="model", choices=("model", "oracle"),
                     help="model: the perception checkpoint (default); oracle: the expert stand-in")
     ap.add_argument("--checkpoint", default=DEFAULT_CHECKPOINT,

@@ -22,7 +22,7 @@ One function goes from a WAV file to the command: `hear(wav_path, garment=..., y
    refusal). Its confidence is its margin over the best reading that plans differently (another
    plan, or a refusal); None when no reading does;
 4. `confirm`: with the garment on the table known, a plan for another garment is refused, naming
-   both; a confidence below CONFIDENCE asks "Did you mean: ...? [y/N]" when there is someone to
+   both; a confidence not above CONFIDENCE asks "Did you mean: ...? [y/N]" when there is someone to
    ask, else stops (NotHeard) unless `yes`. What was asked is kept in the record.
 EDIT_COST and CONFIDENCE are the only two constants of the choice; `bench asr --tune` sets them on
 some voices and commands and reports on others.
@@ -73,8 +73,8 @@ NO_REPEAT = 8  # an 8-gram of tokens is never decoded twice (a loop); a command 
 MAX_EDITS = 2  # words a reading may change
 NEAR = 3  # near words tried per heard word
 NO_SPEECH = 0.6  # above this no-speech probability nothing was said (faster-whisper's default)
-EDIT_COST = 0.1  # score lost per word edited (log-probability per token); set by `bench asr --tune`
-CONFIDENCE = 0.1  # below this margin the demo asks; set by `bench asr --tune`
+EDIT_COST = 0.05  # score lost per word edited (log-probability per token); set by `bench asr --tune`
+CONFIDENCE = 0.06  # at or below this margin the demo asks; set by `bench asr --tune`
 THREADS = 1  # CPU threads of the recogniser (one core)
 ESPEAK = "espeak-ng"
 
@@ -312,7 +312,7 @@ def _outcome(reading: dict) -> tuple | None:
 def choose(hypotheses: list[tuple[str, float]], edit_cost: float = EDIT_COST,
            readings: list[dict] | None = None) -> dict:
     """The best reading of the decoder's transcripts and its confidence (the module docstring's
-    step 3): score = logp - edit_cost * (len(edits) + 1 for a refusal); ties: a plan first, then fewer
+    step 3): score = logp - edit_cost * (len(edits) + 1 for a refusal), to 1e-6; ties: a plan first, then fewer
     edits, then the decoder's order; confidence = the best score minus the best score
     of a reading whose outcome (its plan, or a refusal) differs, None when none does.
 
@@ -320,7 +320,7 @@ def choose(hypotheses: list[tuple[str, float]], edit_cost: float = EDIT_COST,
     "score", "command": the best reading's text when it plans (else None), "plan", "notes",
     "reason": the refusal's reason (command None), "confidence"}. readings: candidates(hypotheses)
     when already made."""
-    scored = [{**r, "score": r["logp"] - edit_cost * (len(r["edits"]) + (r["plan"] is None))}
+    scored = [{**r, "score": round(r["logp"] - edit_cost * (len(r["edits"]) + (r["plan"] is None)), 6)}
               for r in (candidates(hypotheses) if readings is None else readings)]
     scored.sort(key=lambda r: (-r["score"], r["plan"] is None, len(r["edits"]), r["source"]))
     readings, seen = [], set()
@@ -335,7 +335,7 @@ def choose(hypotheses: list[tuple[str, float]], edit_cost: float = EDIT_COST,
         return out
     best = readings[0]
     other = [r["score"] for r in readings if _outcome(r) != _outcome(best)]
-    out["confidence"] = None if not other else best["score"] - max(other)
+    out["confidence"] = None if not other else round(best["score"] - max(other), 6)  # exact at a tie
     if best["plan"] is None:
         return {**out, "reason": best["reason"]}
     return {**out, "command": best["text"], "plan": best["plan"], "notes": best["notes"], "reason": ""}
@@ -366,8 +366,9 @@ class Heard:
     asked: dict | None = None
 
     def sure(self, threshold: float = CONFIDENCE) -> bool:
-        """True when the confidence reaches `threshold` (or no reading plans differently)."""
-        return self.confidence is None or self.confidence >= threshold
+        """True when the confidence exceeds `threshold` (or no reading plans differently); a tie at
+        the threshold (a one-word edit EDIT_COST behind that plans differently) is unsure."""
+        return self.confidence is None or self.confidence > threshold
 
     def record(self, most: int = 8) -> dict:
         """The JSON-ready record (the first `most` readings)."""
@@ -421,7 +422,7 @@ def describe(h: Heard) -> list[str]:
         lines.append(f"command: {h.command!r} ({how}; {len(h.plan)} sub-tasks)")
         rival = _rival(h)
         conf = "no other reading plans differently" if h.confidence is None else f"{h.confidence:.3f}"
-        lines.append(f"confidence: {conf} (asks below {CONFIDENCE:g})"
+        lines.append(f"confidence: {conf} (asks at or below {CONFIDENCE:g})"
                      + ("" if rival is None else f"; next: {rival['text']!r}"
                         + (" (refused)" if rival["plan"] is None else "")))
         lines += [f"note: {n}" for n in h.notes]
@@ -433,7 +434,7 @@ def confirm(h: Heard, yes: bool = False, ask: Callable[[str], str] | None = None
     """The checks after choosing (step 4 of the module docstring). Raises NotHeard when nothing
     planned, when the plan is for another garment than h.garment (naming both), or when the
     confidence is below CONFIDENCE and neither `yes` nor a "y" from `ask` (a function like input:
-    question -> answer; None when there is nobody to ask) confirms it. Returns h, h.asked filled."""
+    question -> answer; None when there is nobody to ask) confirms it (at or below: unsure). Returns h, h.asked filled."""
     if h.command is None:
         raise NotHeard(refusal(h, source), h, "refused")
     folds = _garment_of(h.plan)
@@ -452,7 +453,7 @@ def confirm(h: Heard, yes: bool = False, ask: Callable[[str], str] | None = None
         raise NotHeard(f"not sure what was said in {source}: heard {h.heard!r}; the best reading {h.command!r} is "
                        f"only {h.confidence:.3f} ahead of {rival['text']!r}, which "
                        + ("is refused" if rival["plan"] is None else "plans differently")
-                       + f" (confidence below {threshold:g}), and there is no terminal to ask \"Did you mean: "
+                       + f" (confidence not above {threshold:g}), and there is no terminal to ask \"Did you mean: "
                        f"...?\"; nothing was moved. Say it again, type the command, or pass --yes to run "
                        f"the best reading", h, "unsure")
     answer = ask(question)
