@@ -131,6 +131,37 @@ def test_plot_curve():
         images.plot_curve({"a": [1, 2]}, size=(10, 10))
 
 
+def test_plot_curve_x_values_reference_lines_and_labels():
+    ys = {"train": [0.3, 0.2, 0.15], "held-out": [0.25, 0.18]}
+    img = images.plot_curve(ys, x={"train": [25, 75, 125], "held-out": [100, 150]}, hlines={"floor": 0.1},
+                            logy=True, ylabel="loss (nats)", marks=("held-out",), xlim=(0, 150))
+    green = np.array(images.PALETTE[2])                       # the reference line: the colour after the series
+    assert (np.abs(img.astype(int) - green).sum(axis=2) < 30).sum() > 100
+    assert img[60:260, :16].min() < 128                          # the y label, written upwards at the left
+    with pytest.raises(ValueError, match="x values"):
+        images.plot_curve(ys, x={"train": [1, 2]})
+    with pytest.raises(ValueError, match="naming series"):
+        images.plot_curve(ys, x={"other": [1, 2, 3]})
+    with pytest.raises(ValueError, match="hline"):
+        images.plot_curve(ys, hlines={"floor": 0.0}, logy=True)
+
+
+def test_plot_intervals():
+    groups = {"SI": {"DSF": (100.0, 72.2, 100.0), "TF": (50.0, 23.7, 76.3)}, "UT": {"TF": (20.0, 5.7, 51.0)}}
+    img = images.plot_intervals(groups, title="step success", ylabel="step success (%)", ylim=(0, 100))
+    assert img.shape == (320, 560, 3) and img.dtype == np.uint8
+    blue, orange = np.array(images.PALETTE[0]), np.array(images.PALETTE[1])
+    assert (np.abs(img.astype(int) - blue).sum(axis=2) < 30).sum() > 50      # SI's bars and legend
+    assert (np.abs(img.astype(int) - orange).sum(axis=2) < 30).sum() > 20    # UT's one bar and legend
+    assert images.plot_intervals({"a": {"x": (float("nan"),) * 3, "y": (1.0, 0.5, 2.0)}}).shape == (320, 560, 3)
+    for bad, text in [({}, "non-empty"), ({"a": {"x": (1.0, 2.0)}}, "value, lo, hi"),
+                      ({"a": {"x": (3.0, 0.0, 2.0)}}, "must hold"), ({"a": {"x": (float("nan"),) * 3}}, "nothing")]:
+        with pytest.raises(ValueError, match=text):
+            images.plot_intervals(bad)
+    with pytest.raises(ValueError, match="ylim"):
+        images.plot_intervals(groups, ylim=(1, 0))
+
+
 def test_png_roundtrip_atomic_and_bgr_order(tmp_path, rgb):
     path = images.write_png(tmp_path / "a.png", rgb)
     back = cv2.imread(str(path), cv2.IMREAD_COLOR)

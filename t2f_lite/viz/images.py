@@ -251,19 +251,73 @@ def _fmt(v: float) -> str:
     return f"{v:.4g}"
 
 
+def _log_ticks(lo: float, hi: float) -> np.ndarray:
+    """Ticks in log10 units between lo and hi at 1, 2 and 5 times a power of ten (at least two),
+    else the linear ticks of the log values."""
+    ticks = np.array([math.log10(m) + e for e in range(math.floor(lo) - 1, math.ceil(hi) + 1) for m in (1, 2, 5)])
+    ticks = ticks[(ticks >= lo) & (ticks <= hi)]
+    if len(ticks) > 8:
+        ticks = ticks[np.abs(ticks - np.round(ticks)) < 1e-9]
+    return ticks if len(ticks) >= 2 else _nice_ticks(lo, hi)
+
+
+def _series_x(name: str, n: int, x: dict | None) -> np.ndarray:
+    """The x values of series `name` of n points: x[name] if given (n finite numbers), else 0..n-1."""
+    if x is None or name not in x:
+        return np.arange(n, dtype=np.float64)
+    try:
+        xs = np.asarray(x[name], dtype=np.float64).reshape(-1)
+    except (TypeError, ValueError):
+        raise ValueError(f"x values of series {name!r} must be a list of numbers") from None
+    if len(xs) != n or not np.all(np.isfinite(xs)):
+        raise ValueError(f"series {name!r} has {n} values but {len(xs)} x values (all must be finite)")
+    return xs
+
+
+def _put_ylabel(img: np.ndarray, text: str, x: int, y_mid: int, font, fs: float) -> None:
+    """Write `text` rotated 90 degrees (reading upwards) with its centre at row y_mid, left edge x."""
+    (tw, th), base = cv2.getTextSize(text, font, fs, 1)
+    strip = np.full((th + base + 2, tw + 2, 3), 255, np.uint8)
+    cv2.putText(strip, text, (1, th + 1), font, fs, (60, 60, 60), 1, cv2.LINE_AA)
+    strip = cv2.rotate(strip, cv2.ROTATE_90_COUNTERCLOCKWISE)
+    h, w = strip.shape[:2]
+    top = max(0, min(img.shape[0] - h, y_mid - h // 2))
+    w = min(w, img.shape[1] - x)
+    region = img[top:top + h, x:x + w]
+    np.minimum(region, strip[:region.shape[0], :w], out=region)
+
+
+def _dashed_hline(img: np.ndarray, x_a: int, x_b: int, y: int, color, dash: int = 6) -> None:
+    for xa in range(x_a, x_b, 2 * dash):
+        cv2.line(img, (xa, y), (min(x_b, xa + dash), y), color, 2, cv2.LINE_AA)
+
+
 def plot_curve(ys: dict[str, Sequence[float]], size: tuple[int, int] = (480, 320), title: str = "",
-               xlabel: str = "step", logy: bool = False) -> np.ndarray:
+               xlabel: str = "step", logy: bool = False, x: dict[str, Sequence[float]] | None = None,
+               ylabel: str = "", hlines: dict[str, float] | None = None,
+               marks: Sequence[str] = (), xlim: tuple[float, float] | None = None) -> np.ndarray:
     """A line plot of named series (e.g. training curves) as an RGB uint8 image of size (W, H).
 
-    ys: {"train loss": [...], "val loss": [...]}, plotted against their index 0..n-1. NaN entries leave
-    gaps. logy plots log10 of positive values.
+    ys: {"train loss": [...], "val loss": [...]}, plotted against their index 0..n-1, or against
+    x[name] (n numbers, e.g. the training step of each value) for the series x names. NaN entries
+    leave gaps. logy plots log10 of positive values. ylabel: the y axis's label (quantity and unit),
+    written upwards at the left. hlines: {name: y} horizontal reference lines (dashed, in the legend;
+    e.g. a loss's floor). marks: names of series drawn with a dot at every value too (sparse series).
+    xlim: the x range (default: the series' smallest to largest x).
     """
     if not isinstance(ys, dict) or not ys:
         raise ValueError("ys must be a non-empty dict {name: list of numbers}")
     if (not isinstance(size, (tuple, list)) or len(size) != 2
             or not all(isinstance(v, (int, np.integer)) and v >= 120 for v in size)):
         raise ValueError(f"size must be (width, height) in pixels, each >= 120, got {size!r}")
-    series = {}
+    if x is not None and (not isinstance(x, dict) or set(x) - set(map(str, ys))):
+        raise ValueError(f"x must be a dict {{series name: x values}} naming series of ys, got {x!r:.80}")
+    lines = {}
+    for name, v in (hlines or {}).items():
+        if not isinstance(v, (int, float, np.integer, np.floating)) or not math.isfinite(v) or (logy and v <= 0):
+            raise ValueError(f"hline {name!r} must be a finite number" + (" > 0 (logy)" if logy else "") + f", got {v!r}")
+        lines[str(name)] = math.log10(v) if logy else float(v)
+    series, xs_of = {}, {}
     for name, vals in ys.items():
         try:
             a = np.asarray(vals, dtype=np.float64).reshape(-1)
@@ -273,6 +327,7 @@ def plot_curve(ys: dict[str, Sequence[float]], size: tuple[int, int] = (480, 320
             a = np.where(a > 0, np.log10(np.where(a > 0, a, 1.0)), np.nan)
         a = np.where(np.isfinite(a), a, np.nan)
         series[str(name)] = a
+        xs_of[str(name)] = _series_x(str(name), len(a), x)
     finite = [a[np.isfinite(a)] for a in series.values()]
     if not any(f.size for f in finite):
         raise ValueError("nothing to plot: every series is empty or non-finite"
@@ -281,12 +336,19 @@ def plot_curve(ys: dict[str, Sequence[float]], size: tuple[int, int] = (480, 320
     img = np.full((H, W, 3), 255, np.uint8)
     font = cv2.FONT_HERSHEY_SIMPLEX
     fs = 0.35 if W < 400 else 0.4
-    left, right, top, bottom = 58, 12, 24 if title else 10, 34
+    left, right, top, bottom = 58 + (16 if ylabel else 0), 12, 24 if title else 10, 34
     x0, x1, y0, y1 = left, W - right, top, H - bottom  # plot area in pixels
-    n_max = max(len(a) for a in series.values())
-    xmax = max(1, n_max - 1)
-    lo = min(float(f.min()) for f in finite if f.size)
-    hi = max(float(f.max()) for f in finite if f.size)
+    all_x = np.concatenate([v for v in xs_of.values() if v.size])
+    xmin, xmax = float(all_x.min()), float(all_x.max())
+    if xlim is not None:
+        if len(xlim) != 2 or not all(math.isfinite(float(e)) for e in xlim) or float(xlim[1]) <= float(xlim[0]):
+            raise ValueError(f"xlim must be (low, high) with low < high, got {xlim!r}")
+        xmin, xmax = float(xlim[0]), float(xlim[1])
+    if xmax <= xmin:
+        xmax = xmin + 1.0
+    integer_x = bool(np.all(np.abs(all_x - np.round(all_x)) < 1e-9))
+    lo = min([float(f.min()) for f in finite if f.size] + list(lines.values()))
+    hi = max([float(f.max()) for f in finite if f.size] + list(lines.values()))
     if hi - lo < 1e-12 * max(1.0, abs(hi)):  # a flat curve: give it a visible range around its value
         pad = 0.1 * abs(hi) if hi != 0 else 1.0
         lo, hi = lo - pad, hi + pad
@@ -294,37 +356,43 @@ def plot_curve(ys: dict[str, Sequence[float]], size: tuple[int, int] = (480, 320
     lo, hi = lo - margin, hi + margin
 
     def px(i: np.ndarray | float, v: np.ndarray | float) -> tuple[np.ndarray, np.ndarray]:
-        return (x0 + (np.asarray(i) / xmax) * (x1 - x0), y1 - (np.asarray(v) - lo) / (hi - lo) * (y1 - y0))
+        return (x0 + ((np.asarray(i) - xmin) / (xmax - xmin)) * (x1 - x0),
+                y1 - (np.asarray(v) - lo) / (hi - lo) * (y1 - y0))
 
     # grid, ticks, labels
-    for t in _nice_ticks(lo, hi):
-        _, yy = px(0, t)
+    for t in (_log_ticks(lo, hi) if logy else _nice_ticks(lo, hi)):
+        _, yy = px(xmin, t)
         yy = int(round(float(yy)))
         cv2.line(img, (x0, yy), (x1, yy), (230, 230, 230), 1)
         txt = _fmt(10 ** t) if logy else _fmt(t)
         (tw, th), _ = cv2.getTextSize(txt, font, fs, 1)
         cv2.putText(img, txt, (x0 - 5 - tw, yy + th // 2), font, fs, (60, 60, 60), 1, cv2.LINE_AA)
-    for t in _nice_ticks(0, xmax, 6):
-        if abs(t - round(t)) > 1e-9:
+    for t in _nice_ticks(xmin, xmax, 6):
+        if integer_x and abs(t - round(t)) > 1e-9:
             continue
         xx, _ = px(t, lo)
         xx = int(round(float(xx)))
         cv2.line(img, (xx, y1), (xx, y1 + 4), (60, 60, 60), 1)
-        txt = str(int(round(t)))
+        txt = str(int(round(t))) if integer_x else _fmt(t)
         (tw, th), _ = cv2.getTextSize(txt, font, fs, 1)
         cv2.putText(img, txt, (xx - tw // 2, y1 + 6 + th), font, fs, (60, 60, 60), 1, cv2.LINE_AA)
     cv2.rectangle(img, (x0, y0), (x1, y1), (60, 60, 60), 1)
     if xlabel:
         (tw, th), _ = cv2.getTextSize(xlabel, font, fs, 1)
         cv2.putText(img, xlabel, ((x0 + x1 - tw) // 2, H - 4), font, fs, (60, 60, 60), 1, cv2.LINE_AA)
+    if ylabel:
+        _put_ylabel(img, ylabel, 2, (y0 + y1) // 2, font, fs)
     if title:
         (tw, th), _ = cv2.getTextSize(title, font, fs + 0.1, 1)
         cv2.putText(img, title, ((W - tw) // 2, top - 8), font, fs + 0.1, (0, 0, 0), 1, cv2.LINE_AA)
 
-    # lines (NaN breaks a line into segments) and the legend
+    # reference lines, then the series (NaN breaks a line into segments), then the legend
+    n_series = len(series)
+    for k, (name, v) in enumerate(lines.items()):
+        _dashed_hline(img, x0 + 1, x1 - 1, int(round(float(px(xmin, v)[1]))), PALETTE[(n_series + k) % len(PALETTE)])
     for k, (name, a) in enumerate(series.items()):
         color = PALETTE[k % len(PALETTE)]
-        xs, vs = px(np.arange(len(a)), a)
+        xs, vs = px(xs_of[name], a)
         ok = np.isfinite(vs)
         pts = np.stack([xs, vs], axis=1)
         seg: list[np.ndarray] = []
@@ -337,15 +405,123 @@ def plot_curve(ys: dict[str, Sequence[float]], size: tuple[int, int] = (480, 320
             elif len(seg) > 1:
                 cv2.polylines(img, [np.round(np.array(seg)).astype(np.int32)], False, color, 2, cv2.LINE_AA)
             seg = []
-    lw = max(cv2.getTextSize(name, font, fs, 1)[0][0] for name in series)
-    cv2.rectangle(img, (x1 - lw - 34, y0 + 2), (x1 - 2, y0 + 4 + 14 * len(series)), (255, 255, 255), -1)
-    for k, name in enumerate(series):
+        if name in marks:
+            for p in pts[ok]:
+                cv2.circle(img, tuple(int(round(c)) for c in p), 3, color, -1, cv2.LINE_AA)
+    names = list(series) + list(lines)
+    lw = max(cv2.getTextSize(name, font, fs, 1)[0][0] for name in names)
+    cv2.rectangle(img, (x1 - lw - 34, y0 + 2), (x1 - 2, y0 + 4 + 14 * len(names)), (255, 255, 255), -1)
+    for k, name in enumerate(names):
         color = PALETTE[k % len(PALETTE)]
         (tw, th), _ = cv2.getTextSize(name, font, fs, 1)
         yy = y0 + 14 + 14 * k
         xx = x1 - lw - 30
-        cv2.line(img, (xx, yy - th // 2), (xx + 18, yy - th // 2), color, 2, cv2.LINE_AA)
+        if k < n_series:
+            cv2.line(img, (xx, yy - th // 2), (xx + 18, yy - th // 2), color, 2, cv2.LINE_AA)
+        else:
+            _dashed_hline(img, xx, xx + 18, yy - th // 2, color, dash=4)
         cv2.putText(img, name, (xx + 22, yy), font, fs, (30, 30, 30), 1, cv2.LINE_AA)
+    return img
+
+
+def plot_intervals(groups: dict[str, dict[str, Sequence[float]]], size: tuple[int, int] = (560, 320),
+                   title: str = "", xlabel: str = "", ylabel: str = "",
+                   ylim: tuple[float, float] | None = None) -> np.ndarray:
+    """Estimates with their intervals, per category and series, as an RGB uint8 image of size (W, H):
+    e.g. step success (%) with its Wilson 95 % interval per task (categories) and condition (series).
+
+    groups: {series: {category: (value, lo, hi)}}; categories sit along the x axis in order of first
+    appearance, each holding one bar (up to the value) per series side by side, with the interval
+    [lo, hi] as a black bar with caps. A missing or NaN entry leaves its place empty. ylim: the y
+    range (default: 0 or the lowest lo, to the highest hi). The legend names the series.
+    """
+    if not isinstance(groups, dict) or not groups or not all(isinstance(g, dict) for g in groups.values()):
+        raise ValueError("groups must be a non-empty dict {series: {category: (value, lo, hi)}}")
+    if (not isinstance(size, (tuple, list)) or len(size) != 2
+            or not all(isinstance(v, (int, np.integer)) and v >= 120 for v in size)):
+        raise ValueError(f"size must be (width, height) in pixels, each >= 120, got {size!r}")
+    cats: list[str] = []
+    vals: dict[str, dict[str, tuple[float, float, float]]] = {}
+    for s, g in groups.items():
+        vals[str(s)] = {}
+        for c, v in g.items():
+            try:
+                t = tuple(float(e) for e in v)
+            except (TypeError, ValueError):
+                raise ValueError(f"entry {s!r} / {c!r} must be (value, lo, hi) numbers, got {v!r}") from None
+            if len(t) != 3:
+                raise ValueError(f"entry {s!r} / {c!r} must be (value, lo, hi), got {len(t)} numbers")
+            if all(math.isfinite(e) for e in t) and not t[1] <= t[0] <= t[2]:
+                raise ValueError(f"entry {s!r} / {c!r}: the interval [{t[1]:g}, {t[2]:g}] must hold the value {t[0]:g}")
+            vals[str(s)][str(c)] = t
+            if str(c) not in cats:
+                cats.append(str(c))
+    finite = [e for g in vals.values() for t in g.values() if all(math.isfinite(e) for e in t) for e in t]
+    if not finite:
+        raise ValueError("nothing to plot: every entry is NaN")
+    if ylim is None:
+        lo, hi = min(0.0, min(finite)), max(finite)
+    else:
+        if len(ylim) != 2 or not all(math.isfinite(float(e)) for e in ylim) or float(ylim[1]) <= float(ylim[0]):
+            raise ValueError(f"ylim must be (low, high) with low < high, got {ylim!r}")
+        lo, hi = float(ylim[0]), float(ylim[1])
+    if hi <= lo:
+        hi = lo + 1.0
+    W, H = int(size[0]), int(size[1])
+    img = np.full((H, W, 3), 255, np.uint8)
+    font = cv2.FONT_HERSHEY_SIMPLEX
+    fs = 0.35 if W < 400 else 0.4
+    lw = max(cv2.getTextSize(s, font, fs, 1)[0][0] for s in [*vals, "95 % CI"])
+    left, right, top, bottom = 44 + (16 if ylabel else 0), lw + 36, 24 if title else 10, 34
+    x0, x1, y0, y1 = left, W - right, top, H - bottom
+    if x1 - x0 < 40:
+        raise ValueError(f"size {size!r} leaves no room for the plot beside the legend; make it wider")
+
+    def py(v: float) -> int:
+        return int(round(y1 - (min(max(v, lo), hi) - lo) / (hi - lo) * (y1 - y0)))
+
+    for t in _nice_ticks(lo, hi):
+        cv2.line(img, (x0, py(t)), (x1, py(t)), (230, 230, 230), 1)
+        txt = _fmt(t)
+        (tw, th), _ = cv2.getTextSize(txt, font, fs, 1)
+        cv2.putText(img, txt, (x0 - 5 - tw, py(t) + th // 2), font, fs, (60, 60, 60), 1, cv2.LINE_AA)
+    cell = (x1 - x0) / len(cats)
+    n = len(vals)
+    bar = max(2, int(cell * 0.8 / n))
+    for ci, c in enumerate(cats):
+        mid = x0 + (ci + 0.5) * cell
+        (tw, th), _ = cv2.getTextSize(c, font, fs, 1)
+        cv2.putText(img, c, (int(mid - tw / 2), y1 + 6 + th), font, fs, (60, 60, 60), 1, cv2.LINE_AA)
+        for si, s in enumerate(vals):
+            t = vals[s].get(c)
+            if t is None or not all(math.isfinite(e) for e in t):
+                continue
+            xa = int(round(mid - n * bar / 2 + si * bar))
+            light = tuple(int(255 - 0.45 * (255 - ch)) for ch in PALETTE[si % len(PALETTE)])
+            cv2.rectangle(img, (xa + 1, py(t[0])), (xa + bar - 1, py(lo)), light, -1)
+            cv2.line(img, (xa + 1, py(t[0])), (xa + bar - 1, py(t[0])), PALETTE[si % len(PALETTE)], 2)
+            xm, cap = xa + bar // 2, max(2, bar // 4)
+            cv2.line(img, (xm, py(t[1])), (xm, py(t[2])), (20, 20, 20), 1, cv2.LINE_AA)
+            for e in (t[1], t[2]):
+                cv2.line(img, (xm - cap, py(e)), (xm + cap, py(e)), (20, 20, 20), 1, cv2.LINE_AA)
+    cv2.rectangle(img, (x0, y0), (x1, y1), (60, 60, 60), 1)
+    if xlabel:
+        (tw, th), _ = cv2.getTextSize(xlabel, font, fs, 1)
+        cv2.putText(img, xlabel, ((x0 + x1 - tw) // 2, H - 4), font, fs, (60, 60, 60), 1, cv2.LINE_AA)
+    if ylabel:
+        _put_ylabel(img, ylabel, 2, (y0 + y1) // 2, font, fs)
+    if title:
+        (tw, th), _ = cv2.getTextSize(title, font, fs + 0.1, 1)
+        cv2.putText(img, title, ((W - tw) // 2, top - 8), font, fs + 0.1, (0, 0, 0), 1, cv2.LINE_AA)
+    for k, s in enumerate(vals):
+        yy = y0 + 14 + 14 * k
+        cv2.rectangle(img, (x1 + 8, yy - 9), (x1 + 24, yy), PALETTE[k % len(PALETTE)], -1)
+        cv2.putText(img, s, (x1 + 28, yy), font, fs, (30, 30, 30), 1, cv2.LINE_AA)
+    yy = y0 + 14 + 14 * n + 6
+    cv2.line(img, (x1 + 16, yy - 10), (x1 + 16, yy), (20, 20, 20), 1)
+    for e in (yy - 10, yy):
+        cv2.line(img, (x1 + 13, e), (x1 + 19, e), (20, 20, 20), 1)
+    cv2.putText(img, "95 % CI", (x1 + 28, yy), font, fs, (30, 30, 30), 1, cv2.LINE_AA)
     return img
 
 
