@@ -293,8 +293,8 @@ def _dashed_hline(img: np.ndarray, x_a: int, x_b: int, y: int, color, dash: int 
 
 
 def plot_curve(ys: dict[str, Sequence[float]], size: tuple[int, int] = (480, 320), title: str = "",
-               xlabel: str = "step", logy: bool = False, x: dict[str, Sequence[float]] | None = None,
-               ylabel: str = "", hlines: dict[str, float] | None = None,
+               xlabel: str = "step", logy: bool = False, ylabel: str = "",
+               x: dict[str, Sequence[float]] | None = None, hlines: dict[str, float] | None = None,
                marks: Sequence[str] = (), xlim: tuple[float, float] | None = None) -> np.ndarray:
     """A line plot of named series (e.g. training curves) as an RGB uint8 image of size (W, H).
 
