@@ -36,7 +36,7 @@ MPL_IMPORT = re.compile(r"^\s*(import\s+matplotlib|from\s+matplotlib|import\s+py
 SOLUTIONS_DIR = Path(__file__).resolve().parent / "solutions" / "notebooks"
 # notebooks still in the old question format: their format tests are expected to fail (strict=False,
 # so they pass unnoticed once converted); empty this list as each one is converted
-NOT_YET_CONVERTED = ["02_tasks_and_data", "06_training_and_evaluation", "07_task_planning", "09_full_pipeline"]
+NOT_YET_CONVERTED: list[str] = []
 NO_MPL_CELL = ("import sys as _sys\n"
                "assert 'matplotlib' not in _sys.modules, 'this notebook imported matplotlib (use t2f_lite.viz.images)'")
 

@@ -89,9 +89,7 @@ def test_a_run_records_its_loss_curve_and_held_out_loss(tmp_path):
     m = train.run(demos, tmp_path / "m.pt", {"steps": 3, "batch": 4}, TINY, progress=False)
     curve = m.meta["curve"]
     assert curve["every"] == train.CURVE_EVERY and len(curve["train"]) == 1
-    assert [row[0] for row in curve["heldout"]] == [3] and len(curve["train_heatmap"]) == 1
-    step_, total, heat = curve["heldout"][0]
-    assert total > heat > curve["floor"] > 0                 # eq. 14 above its floor, the grounding terms on top
+    assert [s for s, _ in curve["heldout"]] == [3] and curve["heldout"][0][1] > curve["floor"] > 0
     assert m.meta["n_heldout"] == 2 and m.meta["n_demos"] == 38
     assert m.meta["train_config"]["lr"] == train.TRAIN_DEFAULTS["lr"] and m.meta["train_config"]["steps"] == 3
     assert M.load_model(tmp_path / "m.pt").meta["curve"] == curve

@@ -161,8 +161,7 @@ def main(argv: list[str]) -> int:
           f"{t} / {n} parameters ({100 * t / n:.2f} %) -> {a.out}")
     curve = model.meta["curve"]
     if curve["heldout"]:
-        step, total, heat = curve["heldout"][-1]
-        print(f"held-out loss {total:.5f}, of it eq. 14 {heat:.5f} ({model.meta['n_heldout']} demonstrations; "
-              f"eq. 14's floor {curve['floor']:.5f})")
+        print(f"held-out loss {curve['heldout'][-1][1]:.5f} ({model.meta['n_heldout']} demonstrations; eq. 14 + "
+              f"the grounding terms); eq. 14's floor {curve['floor']:.5f}")
     print(f"peak resident memory: {peak_rss_mb():.0f} MB")
     return 0

@@ -18,10 +18,10 @@ Two configurations, kept apart:
   trained on; its loss is measured every HELDOUT_EVERY steps.
 - Step: step.make_batch and step.step_loss (word dropout UNK_PROB, the grounding terms weighted
   GROUNDING_WEIGHT); Adam with a WARMUP-step warm-up and cosine decay over the step budget.
-- Loss curve: the checkpoint's meta "curve": {"every": CURVE_EVERY, "train" and "train_heatmap":
-  the training loss (eq. 14 + the grounding terms) and its eq. 14 part averaged over each
-  CURVE_EVERY steps, "heldout": [[step, total, eq. 14 part], ...], "floor":
-  losses.heatmap_loss_floor, the lowest value eq. 14 can reach}; notebook 06 draws it.
+- Loss curve: the checkpoint's meta "curve": {"every": CURVE_EVERY, "train": the training loss
+  (eq. 14 + the grounding terms) averaged over each CURVE_EVERY steps, "heldout": [[step, loss],
+  ...], "floor": losses.heatmap_loss_floor, the lowest value eq. 14 can reach, under which the
+  grounding terms come on top}; notebook 06 draws it and splits the last held-out loss into its parts.
 - Checkpoint: `out` is a model checkpoint (model.save_model) plus a "train_state" entry (optimizer,
   step, history), written atomically every train_config["save_every"] steps and at the end; running
   again with the same `out` resumes it (bit for bit; tested). Resuming with another budget continues
@@ -107,30 +107,26 @@ def heldout_split(n: int, seed: int) -> tuple[np.ndarray, np.ndarray]:
 
 
 @torch.no_grad()
-def heldout_loss(model, demos: dict, held: np.ndarray, cfg: dict) -> tuple[float, float]:
-    """step_loss's (total, eq. 14's heatmap part) on the held-out rows, without word dropout, in
-    eval mode, the same draws every time (batches of cfg["batch"])."""
+def heldout_loss(model, demos: dict, held: np.ndarray, cfg: dict) -> float:
+    """step_loss's total on the held-out rows, without word dropout, in eval mode, the same draws
+    every time (batches of cfg["batch"])."""
     was = model.training
     model.eval()
     rng = np.random.default_rng([cfg["seed"], 11])
     sc = {**step_config(cfg), "unk_prob": 0.0}
-    total = heat = 0.0
+    total = 0.0
     for a in range(0, len(held), cfg["batch"]):
         idx = held[a:a + cfg["batch"]]
-        parts = step_loss(model, make_batch(model, demos, idx, rng, sc), sc)[1]
-        total, heat = total + parts["total"] * len(idx), heat + parts["heatmap"] * len(idx)
+        total += step_loss(model, make_batch(model, demos, idx, rng, sc), sc)[1]["total"] * len(idx)
     model.train(was)
-    return total / len(held), heat / len(held)
+    return total / len(held)
 
 
 def loss_curve(history: list, heldout: list, size: int) -> dict:
-    """The recorded curve (module docstring) from the per-step history [[step, total, heatmap], ...]
-    and the held-out scores [[step, total, heatmap], ...]."""
-    h = np.array(history, dtype=np.float64).reshape(-1, 3)
-    windows = range(0, len(h), CURVE_EVERY)
-    return {"every": CURVE_EVERY, "train": [round(float(h[a:a + CURVE_EVERY, 1].mean()), 5) for a in windows],
-            "train_heatmap": [round(float(h[a:a + CURVE_EVERY, 2].mean()), 5) for a in windows],
-            "heldout": heldout, "floor": round(heatmap_loss_floor(size), 5)}
+    """The recorded curve (module docstring) from the per-step history [[step, loss], ...]."""
+    h = np.array(history, dtype=np.float64).reshape(-1, 2)
+    means = [round(float(h[a:a + CURVE_EVERY, 1].mean()), 5) for a in range(0, len(h), CURVE_EVERY)]
+    return {"every": CURVE_EVERY, "train": means, "heldout": heldout, "floor": round(heatmap_loss_floor(size), 5)}
 
 
 @flushed_denormals()
@@ -191,16 +187,16 @@ def run(demos: dict, out: str | os.PathLike, train_config: dict | None = None, m
             g["lr"] = cfg["lr"] * min(1.0, (step + 1) / WARMUP) * 0.5 * (1 + math.cos(math.pi * step / steps))
         rng = np.random.default_rng([cfg["seed"], step, 2])
         idx = np.sort(trained[rng.choice(len(trained), size=min(cfg["batch"], len(trained)), replace=False)])
-        loss, parts = step_loss(model, make_batch(model, demos, idx, rng, sc), sc)
+        loss, _ = step_loss(model, make_batch(model, demos, idx, rng, sc), sc)
         opt.zero_grad(set_to_none=True)
         loss.backward()
         opt.step()
         step += 1
-        history.append([step, parts["total"], parts["heatmap"]])
+        history.append([step, float(loss.detach())])
         bar.update(1)
         bar.set_postfix(loss=f"{float(loss.detach()):.5f}")
         if len(held) and (step % HELDOUT_EVERY == 0 or step == steps):
-            heldout.append([step, *(round(v, 5) for v in heldout_loss(model, demos, held, cfg))])
+            heldout.append([step, round(heldout_loss(model, demos, held, cfg), 5)])
         if step % cfg["save_every"] == 0:
             save()
     bar.close()
