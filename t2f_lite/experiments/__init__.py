@@ -5,6 +5,7 @@ Files:
     ablate.py             the ablations in miniature: one training run per cell, pixel tables
     planner_eval.py       planning success per task, seen / unseen / open, every plan verified in sim
     open_commands.jsonl   the 100 open commands with their intended plans (data, not code)
+    everyday_commands.jsonl  short everyday commands with the plans a person means, or refusals (data)
 
 Entry points:
     ablate.ablate(demos, episodes, seed, workdir, cells)

@@ -49,7 +49,9 @@ from typing import Callable
 import numpy as np
 
 from t2f_lite import io
+from t2f_lite.planning import grammar as G
 from t2f_lite.planning.planner import PlanError, plan
+from t2f_lite.sim.garments import GARMENT_KINDS
 from t2f_lite.system import spoken
 
 SAMPLE_RATE = 16000  # the model's rate
@@ -388,8 +390,6 @@ class NotHeard(ValueError):
 
 def _garment_of(steps: list[str]) -> str | None:
     """The garment a plan folds (the one its sub-tasks name; grammar.words spelling)."""
-    from t2f_lite.planning import grammar as G
-
     words = set(spoken.heard_words(" ".join(steps)))
     named = [kind for kind, names in G.GARMENTS.items() if any(set(spoken.heard_words(n)) <= words for n in names)]
     return named[0] if len(named) == 1 else None
@@ -475,8 +475,6 @@ def hear(wav_path: str | os.PathLike | np.ndarray, *, garment: str | None = None
     Raises FileNotFoundError (missing file), ValueError (not a PCM WAV, empty, too long; an
     unknown garment), NotHeard (a ValueError: refused, another garment, or unsure and not
     confirmed; its message names what was heard)."""
-    from t2f_lite.sim.garments import GARMENT_KINDS
-
     if garment is not None and garment not in GARMENT_KINDS:
         raise ValueError(f"unknown garment {garment!r}; allowed: {', '.join(GARMENT_KINDS)}")
     _check_name(model)
