@@ -232,6 +232,17 @@ def _check_steps(steps: object, garment: str, where: str) -> list[tuple[str, str
     return out
 
 
+def check_command_row(where: str, row: object, kinds: Sequence[str]) -> None:
+    """A ValueError naming the file and line (`where`) unless row is an object with a non-empty
+    "command", a "kind" of kinds and a "garment" of GARMENT_KINDS or null."""
+    if not isinstance(row, dict) or not isinstance(row.get("command"), str) or not row["command"].strip():
+        raise ValueError(f"{where}: expected an object with a non-empty \"command\"")
+    if row.get("kind") not in kinds:
+        raise ValueError(f"{where}: \"kind\" must be one of {', '.join(kinds)}, got {row.get('kind')!r}")
+    if row.get("garment") is not None and row["garment"] not in GARMENT_KINDS:
+        raise ValueError(f"{where}: \"garment\" must be one of {', '.join(GARMENT_KINDS)} or null")
+
+
 def read_open_commands(path: str | Path = OPEN_COMMANDS) -> list[dict]:
     """The open commands of a JSON-lines file (default: the project's list, OPEN_COMMANDS).
 
@@ -241,12 +252,7 @@ def read_open_commands(path: str | Path = OPEN_COMMANDS) -> list[dict]:
     naming the file and line of the first bad entry."""
     rows = []
     for where, row in json_lines(path, "open commands"):
-        if not isinstance(row, dict) or not isinstance(row.get("command"), str) or not row["command"].strip():
-            raise ValueError(f"{where}: expected an object with a non-empty \"command\"")
-        if row.get("kind") not in OPEN_KINDS:
-            raise ValueError(f"{where}: \"kind\" must be one of {', '.join(OPEN_KINDS)}, got {row.get('kind')!r}")
-        if row.get("garment") is not None and row["garment"] not in GARMENT_KINDS:
-            raise ValueError(f"{where}: \"garment\" must be one of {', '.join(GARMENT_KINDS)} or null")
+        check_command_row(where, row, OPEN_KINDS)
         if row.get("plan") is not None:
             if row.get("garment") is None:
                 raise ValueError(f"{where}: a command with a plan needs its \"garment\"")
@@ -302,11 +308,11 @@ def grade_open(rows: Sequence[dict], backend: Backend | None = None, seeds: Sequ
     return records
 
 
-def open_table(records: Sequence[dict]) -> dict:
-    """Open-split success in percent per kind (OPEN_KINDS), per garment ("none": no garment we have)
-    and "avg" over all records."""
+def split_table(records: Sequence[dict], kinds: Sequence[str]) -> dict:
+    """Success in percent per kind (kinds), per garment ("none": no garment we have) and "avg" over
+    all records of a split."""
     table = {}
-    groups = [(k, lambda r, k=k: r["kind"] == k) for k in OPEN_KINDS]
+    groups = [(k, lambda r, k=k: r["kind"] == k) for k in kinds]
     groups += [(g, lambda r, g=g: r["garment"] == g) for g in GARMENT_KINDS]
     groups += [("none", lambda r: r["garment"] is None), ("avg", lambda r: True)]
     for name, member in groups:
@@ -314,6 +320,11 @@ def open_table(records: Sequence[dict]) -> dict:
         if rows:
             table[name] = round(100.0 * sum(r["ok"] for r in rows) / len(rows), 2)
     return table
+
+
+def open_table(records: Sequence[dict]) -> dict:
+    """Open-split success in percent per kind (OPEN_KINDS), per garment and "avg" (split_table)."""
+    return split_table(records, OPEN_KINDS)
 
 
 
@@ -337,12 +348,7 @@ def read_everyday_commands(path: str | Path = EVERYDAY_COMMANDS) -> list[dict]:
     bad entry."""
     rows = []
     for where, row in json_lines(path, "everyday commands"):
-        if not isinstance(row, dict) or not isinstance(row.get("command"), str) or not row["command"].strip():
-            raise ValueError(f"{where}: expected an object with a non-empty \"command\"")
-        if row.get("kind") not in EVERYDAY_KINDS:
-            raise ValueError(f"{where}: \"kind\" must be one of {', '.join(EVERYDAY_KINDS)}, got {row.get('kind')!r}")
-        if row.get("garment") is not None and row["garment"] not in GARMENT_KINDS:
-            raise ValueError(f"{where}: \"garment\" must be one of {', '.join(GARMENT_KINDS)} or null")
+        check_command_row(where, row, EVERYDAY_KINDS)
         if (row.get("plan") is None) != (row["kind"] == "refuse"):
             raise ValueError(f"{where}: a command of kind \"refuse\" has \"plan\": null, any other a plan")
         if row.get("plan") is not None:
@@ -398,13 +404,5 @@ def grade_everyday(rows: Sequence[dict], backend: Backend | None = None, seeds: 
 
 
 def everyday_table(records: Sequence[dict]) -> dict:
-    """Everyday-split success in percent per kind (EVERYDAY_KINDS), per garment ("none") and "avg"."""
-    table = {}
-    groups = [(k, lambda r, k=k: r["kind"] == k) for k in EVERYDAY_KINDS]
-    groups += [(g, lambda r, g=g: r["garment"] == g) for g in GARMENT_KINDS]
-    groups += [("none", lambda r: r["garment"] is None), ("avg", lambda r: True)]
-    for name, member in groups:
-        rows = [r for r in records if member(r)]
-        if rows:
-            table[name] = round(100.0 * sum(r["ok"] for r in rows) / len(rows), 2)
-    return table
+    """Everyday-split success in percent per kind (EVERYDAY_KINDS), per garment and "avg" (split_table)."""
+    return split_table(records, EVERYDAY_KINDS)

@@ -287,6 +287,22 @@ def _put_ylabel(img: np.ndarray, text: str, x: int, y_mid: int, font, fs: float)
     np.minimum(region, strip[:region.shape[0], :w], out=region)
 
 
+def _frame_and_labels(img: np.ndarray, box: tuple[int, int, int, int], top: int, xlabel: str, ylabel: str,
+                      title: str, font, fs: float) -> None:
+    """The plot's frame, its x label under it, its y label up the left side and its title above."""
+    x0, y0, x1, y1 = box
+    H, W = img.shape[:2]
+    cv2.rectangle(img, (x0, y0), (x1, y1), (60, 60, 60), 1)
+    if xlabel:
+        (tw, th), _ = cv2.getTextSize(xlabel, font, fs, 1)
+        cv2.putText(img, xlabel, ((x0 + x1 - tw) // 2, H - 4), font, fs, (60, 60, 60), 1, cv2.LINE_AA)
+    if ylabel:
+        _put_ylabel(img, ylabel, 2, (y0 + y1) // 2, font, fs)
+    if title:
+        (tw, th), _ = cv2.getTextSize(title, font, fs + 0.1, 1)
+        cv2.putText(img, title, ((W - tw) // 2, top - 8), font, fs + 0.1, (0, 0, 0), 1, cv2.LINE_AA)
+
+
 def _dashed_hline(img: np.ndarray, x_a: int, x_b: int, y: int, color, dash: int = 6) -> None:
     for xa in range(x_a, x_b, 2 * dash):
         cv2.line(img, (xa, y), (min(x_b, xa + dash), y), color, 2, cv2.LINE_AA)
@@ -376,15 +392,7 @@ def plot_curve(ys: dict[str, Sequence[float]], size: tuple[int, int] = (480, 320
         txt = str(int(round(t))) if integer_x else _fmt(t)
         (tw, th), _ = cv2.getTextSize(txt, font, fs, 1)
         cv2.putText(img, txt, (xx - tw // 2, y1 + 6 + th), font, fs, (60, 60, 60), 1, cv2.LINE_AA)
-    cv2.rectangle(img, (x0, y0), (x1, y1), (60, 60, 60), 1)
-    if xlabel:
-        (tw, th), _ = cv2.getTextSize(xlabel, font, fs, 1)
-        cv2.putText(img, xlabel, ((x0 + x1 - tw) // 2, H - 4), font, fs, (60, 60, 60), 1, cv2.LINE_AA)
-    if ylabel:
-        _put_ylabel(img, ylabel, 2, (y0 + y1) // 2, font, fs)
-    if title:
-        (tw, th), _ = cv2.getTextSize(title, font, fs + 0.1, 1)
-        cv2.putText(img, title, ((W - tw) // 2, top - 8), font, fs + 0.1, (0, 0, 0), 1, cv2.LINE_AA)
+    _frame_and_labels(img, (x0, y0, x1, y1), top, xlabel, ylabel, title, font, fs)
 
     # reference lines, then the series (NaN breaks a line into segments), then the legend
     n_series = len(series)
@@ -584,15 +592,7 @@ def plot_intervals(groups: dict[str, dict[str, Sequence[float]]], size: tuple[in
             cv2.line(img, (xm, py(t[1])), (xm, py(t[2])), (20, 20, 20), 1, cv2.LINE_AA)
             for e in (t[1], t[2]):
                 cv2.line(img, (xm - cap, py(e)), (xm + cap, py(e)), (20, 20, 20), 1, cv2.LINE_AA)
-    cv2.rectangle(img, (x0, y0), (x1, y1), (60, 60, 60), 1)
-    if xlabel:
-        (tw, th), _ = cv2.getTextSize(xlabel, font, fs, 1)
-        cv2.putText(img, xlabel, ((x0 + x1 - tw) // 2, H - 4), font, fs, (60, 60, 60), 1, cv2.LINE_AA)
-    if ylabel:
-        _put_ylabel(img, ylabel, 2, (y0 + y1) // 2, font, fs)
-    if title:
-        (tw, th), _ = cv2.getTextSize(title, font, fs + 0.1, 1)
-        cv2.putText(img, title, ((W - tw) // 2, top - 8), font, fs + 0.1, (0, 0, 0), 1, cv2.LINE_AA)
+    _frame_and_labels(img, (x0, y0, x1, y1), top, xlabel, ylabel, title, font, fs)
     for k, s in enumerate(vals):
         yy = y0 + 14 + 14 * k
         cv2.rectangle(img, (x1 + 8, yy - 9), (x1 + 24, yy), PALETTE[k % len(PALETTE)], -1)
