@@ -82,16 +82,17 @@ def run(fast: bool = False, busy: int = 0) -> dict:
 
 
 def _setup(fast: bool):
+    """(threads, demonstrations, the frozen encoder's config and weights): loaded once per run."""
     threads = default_threads()
     torch.set_num_threads(threads)
     demos = demos_from_records(make_shard("train", 0, 0, 32 if fast else 64))
-    return threads, demos
+    return threads, demos, frozen_backbone()
 
 
 @flushed_denormals()
-def _measure(threads: int, demos: dict, fast: bool) -> dict:
+def _measure(threads: int, demos: dict, encoder: tuple[dict, dict], fast: bool) -> dict:
     """The timed steps of a fresh model (the same seeds each call, so idle and busy do the same work)."""
-    enc_cfg, backbone = frozen_backbone()
+    enc_cfg, backbone = encoder
     model = build_model({"encoder": enc_cfg}, backbone, seed=0).train()
     opt = torch.optim.Adam([p for p in model.parameters() if p.requires_grad], lr=TRAIN_DEFAULTS["lr"])
     sc = step_config(TRAIN_DEFAULTS)

@@ -283,8 +283,9 @@ def candidates(hypotheses: list[tuple[str, float]]) -> list[dict]:
             return  # an edit is kept only when it plans
         old = found.get((text, len(edits)))
         if old is None or old["logp"] < logp:
-            found[(text, len(edits))] = {"text": text, "plan": None if steps is None else list(steps), "notes": list(notes),
-                           "reason": reason, "edits": list(edits), "logp": logp, "source": source}
+            found[(text, len(edits))] = {"text": text, "plan": None if steps is None else list(steps),
+                                         "notes": list(notes), "reason": reason, "edits": list(edits),
+                                         "logp": logp, "source": source}
 
     for k, (heard, logp) in enumerate(hypotheses):
         words = spoken.heard_words(heard)
