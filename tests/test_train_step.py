@@ -93,3 +93,59 @@ def test_a_run_records_its_loss_curve_and_held_out_loss(tmp_path):
     assert m.meta["n_heldout"] == 2 and m.meta["n_demos"] == 38
     assert m.meta["train_config"]["lr"] == train.TRAIN_DEFAULTS["lr"] and m.meta["train_config"]["steps"] == 3
     assert M.load_model(tmp_path / "m.pt").meta["curve"] == curve
+
+
+def test_relabelled_queries_share_one_image_pass_and_are_labelled_from_the_stored_targets():
+    """queries = Q asks each image Q questions: its own step, then Q - 1 pairs of its own named parts
+    (the part to grasp in sight), labelled with the stored keypoint pixel and target; the image tower
+    runs once for the B images, and a query's heatmaps equal those of the same instruction asked alone."""
+    demos = demos_from_records(make_shard("open", 0, 0, 8, size=64))
+    model = M.build_model(TINY).eval()
+    idx = np.array([1, 4, 6])
+    cfg = {**train.step_config(train.TRAIN_DEFAULTS), "queries": 3, "unk_prob": 0.0}
+    batch = step.make_batch(model, demos, idx, np.random.default_rng(2), cfg)
+    assert batch["ids"].shape[0] == 9 and batch["gt_pick"].shape == (9, 64, 64) and batch["x"].shape[0] == 3
+    assert np.array_equal(batch["pick"][:3], demos["pick"][idx])
+    picks, places, puv, quv = step.relabelled_pairs(demos, idx, 2, np.random.default_rng(5))
+    for r, (a, c) in enumerate(zip(picks, places)):
+        i = idx[r % 3]
+        names = list(keypoint_names(demos["garment"][i]))
+        ja, jc = names.index(a), names.index(c)
+        assert a != c and not demos["covered"][i][ja]
+        assert np.array_equal(puv[r], demos["keypoints"][i][ja]) and np.array_equal(quv[r], demos["targets"][i][jc])
+    calls = []
+    encode = model.encoder.encode_image
+    model.encoder.encode_image = lambda x: (calls.append(x.shape[0]), encode(x))[1]
+    with torch.no_grad():
+        lp, lq = model.heads(batch["x"], model.features(batch["x"], batch["ids"]))
+        alone = model(batch["x"][[1]], batch["ids"][[7]])
+    del model.encoder.encode_image
+    assert calls == [3, 1] and lp.shape == (9, 64, 64)
+    assert torch.allclose(lp[7], alone[0][0], atol=1e-5) and torch.allclose(lq[7], alone[1][0], atol=1e-5)
+    with pytest.raises(ValueError, match="instructions per image"):
+        model.features(batch["x"], batch["ids"][:4])
+
+
+def test_spatial_ce_scores_the_one_pixel_decision():
+    """losses.spatial_ce: the target's entropy at logits = log(target), more for a map whose peak is
+    on another pixel; step_loss adds it with its weight, and the queries / softmax_ce settings are checked."""
+    t = torch.from_numpy(gaussian_heatmap(np.array([[20.0, 30.0]]), 64))
+    p = (t / t.sum()).double()
+    floor = float(-(p[p > 0] * p[p > 0].log()).sum()) * 2
+    at = float(losses.spatial_ce(t.clamp_min(1e-30).log(), t.clamp_min(1e-30).log(), t, t))
+    other = torch.from_numpy(gaussian_heatmap(np.array([[40.0, 30.0]]), 64)).clamp_min(1e-30).log()
+    assert at == pytest.approx(floor, rel=1e-4) and float(losses.spatial_ce(other, other, t, t)) > at + 1
+    demos = demos_from_records(make_shard("open", 0, 0, 4, size=64))
+    model = M.build_model(TINY)
+    cfg = {**train.step_config(train.TRAIN_DEFAULTS), "softmax_ce": 0.5}
+    batch = step.make_batch(model, demos, np.arange(2), np.random.default_rng(0), cfg)
+    parts = step.step_loss(model, batch, cfg)[1]
+    assert parts["ce"] > 0 and parts["total"] == pytest.approx(
+        parts["heatmap"] + 0.5 * parts["ce"] + parts["grounding"] + parts["parts"], rel=1e-6)
+    assert step.step_loss(model, batch, train.step_config(train.TRAIN_DEFAULTS))[1]["ce"] == 0.0
+    for bad, msg in (({"queries": 0}, "between 1"), ({"queries": 2}, "full kind"), ({"softmax_ce": -1.0}, "finite weight"),
+                     ({"queries": 2.5, "kind": "full"}, "between 1")):
+        with pytest.raises(ValueError, match=msg):
+            train.check_train_config(bad)
+    assert train.check_train_config({"queries": 4, "kind": "full"})["queries"] == 4
+    assert parse_settings(["queries=4", "softmax_ce=0.01"]) == {"queries": 4, "softmax_ce": 0.01}
