@@ -10,6 +10,7 @@ Files:
     eval_planner.py      `eval-planner`: table IV in miniature
     evaluate.py          `evaluate`: the benchmark protocol (section IV-B, table I)
     dataset.py           `dataset`: expert demonstrations
+    dagger.py            `dagger`: the expert's labels on the model's own states (section III-E, DAgger)
     pretrain.py          `pretrain`: SigLIP-lite from scratch (section III-C)
     train.py             `train`: the perception module (section III-E)
     recipe.py            `recipe NAME`: a checkpoint from nothing, then its evaluation (III-E, IV)

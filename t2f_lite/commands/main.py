@@ -22,6 +22,7 @@ COMMANDS = {
     "demo": ("demo", "the whole system: speech or text command -> plan -> perception -> UR5 -> folded cloth"),
     "fold": ("fold", "run one named fold on a garment and write before/after images and metrics"),
     "dataset": ("dataset", "generate expert demonstrations (npz shards + JSON index)"),
+    "dagger": ("dagger", "label the model's own states with the expert's pixels (DAgger; a demonstration folder)"),
     "evaluate": ("evaluate", "score a policy (oracle | random | model) with the benchmark protocol"),
     "pretrain": ("pretrain", "pretrain SigLIP-lite on simulator image-text pairs"),
     "train": ("train", "train the perception module (DoRA + fusion + decoders)"),

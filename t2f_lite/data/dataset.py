@@ -259,7 +259,12 @@ def make_shard(condition: str, seed: int, shard: int, n: int, size: int = IMAGE_
 
 def _write_shard(args: tuple) -> list[dict]:
     out_dir, condition, seed, shard, n, size, noise_m = args
-    demos = make_shard(condition, seed, shard, n, size, noise_m)
+    return write_shard(out_dir, shard, make_shard(condition, seed, shard, n, size, noise_m))
+
+
+def write_shard(out_dir: str | os.PathLike, shard: int, demos: list[dict]) -> list[dict]:
+    """Write records (make_shard's or any maker's, with the same keys) as shard_<shard>.npz
+    (atomically) and return their index rows (the module docstring's "demos" entries)."""
     name = f"shard_{shard:05d}.npz"
     with atomic_path(Path(out_dir) / name) as tmp:
         np.savez_compressed(tmp, rgb=np.stack([d["rgb"] for d in demos]),
@@ -273,6 +278,36 @@ def _write_shard(args: tuple) -> list[dict]:
              "step": d["step"], "condition": d["condition"], "instruction": d["instruction"],
              "pick_part": d["sub"].pick, "place_part": d["sub"].place, "seed": d["seed"]}
             for r, d in enumerate(demos)]
+
+
+def run_shards(make, jobs: list[tuple], workers: int, desc: str, progress: bool) -> list[dict]:
+    """make(job) -> index rows for every job, in job order, in `workers` forked processes (one
+    process runs them in place); the rows concatenated."""
+    records: list[dict] = []
+    bar = _progress(len(jobs), desc, progress)
+    if workers > 1 and len(jobs) > 1:
+        import multiprocessing as mp
+
+        with mp.get_context("fork").Pool(workers) as pool:
+            for recs in pool.imap(make, jobs):
+                records.extend(recs)
+                bar.update(1)
+    else:
+        for job in jobs:
+            records.extend(make(job))
+            bar.update(1)
+    bar.close()
+    return records
+
+
+def write_index(out: Path, size: int, condition: str, seed: int, shards: list[tuple[str, int]],
+                records: list[dict], **extra) -> Path:
+    """The folder's index.json (the module docstring; written last, atomically); shards: (file, n)
+    pairs; extra: more top-level entries (noise_mm, a provenance record)."""
+    return write_json(Path(out) / "index.json", {
+        "format": FORMAT, "image_size": size, "n": len(records), "condition": condition,
+        "seed": seed, **extra, "shards": [{"file": f, "n": k} for f, k in shards],
+        "demos": records}, indent=None)
 
 
 def generate(out_dir: str | os.PathLike, n: int, seed: int = 0, condition: str = "train",
@@ -296,25 +331,9 @@ def generate(out_dir: str | os.PathLike, n: int, seed: int = 0, condition: str =
     out.mkdir(parents=True, exist_ok=True)
     jobs = [(str(out), condition, seed, s, min(SHARD_SIZE, n - s * SHARD_SIZE), size, noise_m)
             for s in range((n + SHARD_SIZE - 1) // SHARD_SIZE)]
-    records: list[dict] = []
-    bar = _progress(len(jobs), f"demos ({condition})", progress)
-    if workers > 1 and len(jobs) > 1:
-        import multiprocessing as mp
-
-        with mp.get_context("fork").Pool(workers) as pool:
-            for recs in pool.imap(_write_shard, jobs):
-                records.extend(recs)
-                bar.update(1)
-    else:
-        for job in jobs:
-            records.extend(_write_shard(job))
-            bar.update(1)
-    bar.close()
-    write_json(out / "index.json", {
-        "format": FORMAT, "image_size": size, "n": len(records), "condition": condition,
-        "seed": seed, **({"noise_mm": float(noise_mm)} if noise_m else {}),
-        "shards": [{"file": f"shard_{j[3]:05d}.npz", "n": j[4]} for j in jobs],
-        "demos": records}, indent=None)
+    records = run_shards(_write_shard, jobs, workers, f"demos ({condition})", progress)
+    write_index(out, size, condition, seed, [(f"shard_{j[3]:05d}.npz", j[4]) for j in jobs], records,
+                **({"noise_mm": float(noise_mm)} if noise_m else {}))
     return out
 
 
