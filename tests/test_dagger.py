@@ -46,20 +46,18 @@ def test_folder_is_a_demonstration_folder(folder):
     assert not list(folder.glob(".*"))                               # no temporary file left
     for d, name in zip(index["demos"], demos["pick_part"]):
         assert d["step"] >= 1 and d["pick_part"] == name              # the flat first state is not recorded
-    shard = load_shard(folder, "shard_00000.npz")
-    for i, d in enumerate(index["demos"]):                           # a covered pick part is never recorded
-        assert not shard["covered"][i, keypoint_names(d["garment"]).index(d["pick_part"])]
 
 
 def test_records_are_the_expert_on_the_models_own_states(folder, model):
-    """An independent replay of shard 0: the same episodes, the model acting at every step; each
+    """An independent replay of shard 0: the same episodes, the model acting at every step, the
+    steps whose pick part its folds buried (covered, where the expert's state shows it) skipped; each
     recorded state's labels are expert_pixels on the replayed state, the model's recorded pixels
     are predict on the stored observation, and every recorded state differs from the expert's
     state at that step of the same episode."""
     index = json.loads((folder / "index.json").read_text())
     shard = load_shard(folder, "shard_00000.npz")
     rng = np.random.default_rng([0, CONDITIONS.index("full"), 0, dagger.STREAM])
-    row, k, away = 0, 0, 0
+    row, k, away, stacks = 0, 0, 0, 0
     while row < N:
         task, garment, steps, gseed = _episode_plan("full", k, rng)
         k += 1
@@ -73,17 +71,21 @@ def test_records_are_the_expert_on_the_models_own_states(folder, model):
             rgb, depth = render(cloth)
             text = L.instruction(sub.pick, sub.place, garment, "seen", rng)
             act = predict(model, rgb, depth, text)
-            if i > 0 and not is_covered(cloth, cloth.keypoints[sub.pick]) and row < N:
+            buried = is_covered(cloth, cloth.keypoints[sub.pick]) and \
+                not is_covered(expert_states[i], expert_states[i].keypoints[sub.pick])
+            if i > 0 and not buried and row < N:
                 d = index["demos"][row]
                 assert (d["seed"], d["step"], d["instruction"], d["task"]) == (gseed, i, text, task)
                 assert np.array_equal(shard["rgb"][row], rgb) and np.array_equal(shard["depth"][row], depth)
                 pick_px, place_px = expert_pixels(cloth, sub, depth)
                 assert np.array_equal(shard["pick"][row], pick_px) and np.array_equal(shard["place"][row], place_px)
                 assert np.allclose(d["model_pick"], act["pick"]) and np.allclose(d["model_place"], act["place"])
+                stacks += bool(shard["covered"][row, keypoint_names(garment).index(sub.pick)])  # DSF, TF
                 assert mpd(cloth.pos, expert_states[i].pos) > 0             # the model's state, not the expert's
                 away += mpd(cloth.pos, expert_states[i].pos) > 0.005
                 row += 1
             pick_place(cloth, pixels_to_table(act["pick"], depth), pixels_to_table(act["place"], depth))
+    assert stacks >= 1, "no recorded step grasps a stack, as DSF's and TF's second steps do"
     assert away >= 1, "no recorded state is more than 5 mm from the expert's: the rollout looks like the expert's"
     # DAgger's episodes are not the expert folder's of the same seed
     assert not {d["seed"] for d in index["demos"]} & {r["seed"] for r in make_shard("full", 0, 0, N)}

@@ -16,8 +16,12 @@ Stated choices:
 - The first step is not recorded: its state is the flat garment, the same distribution as the
   expert data's first steps whatever the model does; the targets are the later steps. The model
   still acts on it, so the later states are its own.
-- A step whose pick part is covered (cloth.is_covered: it cannot be grasped) is not recorded; the
-  model still acts on it and the episode goes on.
+- A step whose pick part the model's folds buried is not recorded: covered on the model's state
+  (cloth.is_covered) but not on the expert's state at the same step of the same plan (the expert
+  runs the plan beside the model). The plan expected that part in sight; the camera sees another
+  layer there. A part covered on both is recorded: the tasks' own plans grasp such stacks (DSF's and
+  TF's second steps pick the corner or leg the first fold laid a layer on, as the expert data do).
+  The model still acts on a skipped step and the episode goes on.
 - Instructions: seen wording (language.instruction, drawn from the episode generator); the model
   acts on the same instruction the record keeps.
 - Deterministic for (checkpoint file, seed, condition, n): every shard runs the model with one
@@ -45,7 +49,7 @@ from t2f_lite.data.dataset import (CONDITIONS, SHARD_SIZE, TRAIN_SPLITS, _episod
 from t2f_lite.data.protocol import pixels_to_table
 from t2f_lite.data.tasks import oracle_action
 from t2f_lite.perception.model import PerceptionModel, checkpoint_path, load_model, predict
-from t2f_lite.sim.cloth import is_covered, make_garment, pick_place
+from t2f_lite.sim.cloth import copy_cloth, is_covered, make_garment, pick_place
 from t2f_lite.sim.rendering import render
 
 STREAM = 1          # the fourth entry of the episode generator's key (make_shard's has three)
@@ -55,20 +59,23 @@ MAX_EPISODES_PER_DEMO = 50   # a shard gives up when its rollouts leave (almost)
 def rollout(model: PerceptionModel, task: str, garment: str, steps: tuple, seed: int, condition: str,
             rng: np.random.Generator) -> list[dict]:
     """One episode acted by the model from garment seed `seed`: the records of the states it
-    reached (the module docstring: not the first step, not a covered pick part, not a step the
-    condition does not keep), in dataset.episode's record format plus instruction, task, garment,
-    condition, seed and the model's own pixels ("model_pick", "model_place")."""
+    reached (the module docstring: not the first step, not a pick part the model's folds buried,
+    not a step the condition does not keep), in dataset.episode's record format plus instruction,
+    task, garment, condition, seed and the model's own pixels ("model_pick", "model_place")."""
     size = model.encoder.cfg.image_size
     cloth = make_garment(garment, seed)
+    expert = copy_cloth(cloth)                     # the plan run by the expert, step by step beside it
     out = []
     for i, sub in enumerate(steps):
+        buried = is_covered(cloth, cloth.keypoints[sub.pick]) and not is_covered(expert, expert.keypoints[sub.pick])
+        pick_place(expert, *oracle_action(expert, sub))
         rgb, depth = render(cloth, size)
         if not _keep(condition, sub):             # an unseen-task step of "train": the expert's
             pick_place(cloth, *oracle_action(cloth, sub))
             continue
         text = L.instruction(sub.pick, sub.place, garment, "seen", rng)
         act = predict(model, rgb, depth, text)
-        if i > 0 and not is_covered(cloth, cloth.keypoints[sub.pick]):
+        if i > 0 and not buried:
             pick_px, place_px = expert_pixels(cloth, sub, depth)
             targets, covered = keypoint_targets(cloth, depth)
             out.append({"rgb": rgb, "depth": depth, "pick": pick_px, "place": place_px,
@@ -89,7 +96,7 @@ def make_shard(model: PerceptionModel, condition: str, seed: int, shard: int, n:
     while len(demos) < n:
         if k >= MAX_EPISODES_PER_DEMO * n:
             raise ValueError(f"DAgger shard {shard}: {k} {condition} episodes left only {len(demos)} "
-                             f"recordable states of the {n} asked (every later pick part covered?)")
+                             f"recordable states of the {n} asked (every later pick part buried?)")
         task, garment, steps, gseed = _episode_plan(condition, shard * 7 + k, rng)
         k += 1
         demos.extend(rollout(model, task, garment, steps, gseed, condition, rng)[:n - len(demos)])
