@@ -16,7 +16,7 @@ data.
   the init file's path, md5 and meta ("init").
 - Configuration: --set KEY=VALUE changes a key of the model's configuration (model.DEFAULT_CONFIG,
   e.g. `--set prior=0 mirror_detail=false`, `--set peft=lora`) or the training setting
-  grounding_parts, queries and softmax_ce (train.TRAIN_DEFAULTS, training/step.py; --steps, --lr, --seed, --full and --device are the others).
+  grounding_parts (train.TRAIN_DEFAULTS; --steps, --lr, --seed, --full and --device are the others).
   A fine-tuning run keeps the init checkpoint's architecture; the keys that change no parameter's
   shape (train.TUNE_KEYS: the prior, the mirror-blind stem) take their defaults unless set, as in
   any run, and the changes from the init checkpoint are printed.
@@ -62,8 +62,7 @@ def parser() -> argparse.ArgumentParser:
     ap.add_argument("--lr", type=float, default=TRAIN_DEFAULTS["lr"], help="Adam's peak learning rate (default %(default)s)")
     ap.add_argument("--seed", type=int, default=TRAIN_DEFAULTS["seed"], help="seed of the initialisation and the batches")
     ap.add_argument("--set", nargs="+", default=[], metavar="KEY=VALUE",
-                    help="change the model's configuration (model.DEFAULT_CONFIG) or the training settings "
-                         f"{', '.join(SETTABLE_TRAINING)}, e.g. prior=0 "
+                    help="change the model's configuration (model.DEFAULT_CONFIG) or grounding_parts, e.g. prior=0 "
                          "grounding_parts=0 mirror_detail=false (with --init only keys that change no parameter's "
                          "shape: " + ", ".join(TUNE_KEYS) + ")")
     ap.add_argument("--full", action="store_true",
@@ -75,7 +74,7 @@ def parser() -> argparse.ArgumentParser:
     return ap
 
 
-SETTABLE_TRAINING = ("grounding_parts", "queries", "softmax_ce")      # training settings --set takes (the others have flags)
+SETTABLE_TRAINING = ("grounding_parts",)      # training settings --set takes (the others have flags)
 
 
 def parse_settings(items: list[str]) -> dict:

@@ -59,16 +59,6 @@ def segment_masks(ids: torch.Tensor, and_id: int) -> tuple[torch.Tensor, torch.T
     return valid & (pos < first), valid & (pos > first)
 
 
-def query_count(x: torch.Tensor, ids: torch.Tensor) -> int:
-    """Q, the instructions per image of a batch: x (B, 4, H, W), ids (Q B, T). A row count that
-    is not a multiple of B raises a ValueError."""
-    b, n = x.shape[0], ids.shape[0]
-    if b == 0 or n % b or n == 0:
-        raise ValueError(f"{n} instructions for {b} images: give Q instructions per image (Q B rows, "
-                         "row q B + b for image b)")
-    return n // b
-
-
 def grounding_prior(logits: torch.Tensor, g: torch.Tensor, weight: float) -> torch.Tensor:
     """The grounding prior (a stated addition, grounding.py): decoder logits (B, H, W) plus
     weight * log G, G (B, g, g) bilinearly upsampled to H x W and floored at PRIOR_FLOOR, so that
@@ -112,31 +102,23 @@ class PerceptionModel(nn.Module):
         self.register_buffer("caption_words", caption_word_mask(self.vocab), persistent=False)
 
     def features(self, x: torch.Tensor, ids: torch.Tensor, return_weights: bool = False):
-        """Eqs. 1-8: (F_hat_pick, F_hat_place) (Q B, P+1, D) [, attention weights], and as the last
-        element the grounding maps {"pick", "place"} (Q B, g, g) with the image features they were
-        scored against, "patches" f_o (B, P, D) (losses.part_grounding_loss scores more phrases).
-
-        x (B, 4, H, W), ids (Q B, T): Q instructions per image (row q B + b asks about image b; Q = 1
-        at inference). The image tower runs once per image and its features are shared by the Q
-        instructions (training asks several queries of one image: step.make_batch)."""
+        """Eqs. 1-8: (F_hat_pick, F_hat_place) (B, P+1, D) [, attention weights], and as the last
+        element the grounding maps {"pick", "place"} (B, g, g) with the image features they were
+        scored against, "patches" f_o (B, P, D) (losses.part_grounding_loss scores more phrases)."""
         pick_mask, place_mask = segment_masks(ids, self.and_id)
-        f_o = self.encoder.encode_image(x)                                  # eq. 1, image (B, P+1, D)
-        b, q = ids.shape[0], query_count(x, ids)
-        f_q = f_o.repeat(q, 1, 1) if q > 1 else f_o                         # (Q B, P+1, D)
+        f_o = self.encoder.encode_image(x)                                  # eq. 1, image
         # one text-tower pass for the instruction and the two noun phrases (rows are independent)
+        b = ids.shape[0]
         pids = torch.cat([phrase_ids(ids, m, self.caption_words) for m in (pick_mask, place_mask)])
-        f_all = self.encoder.encode_text(torch.cat([ids, pids]))            # eq. 1, text (3 Q B, T, D)
-        fused = self.fusion(f_q, f_all[:b], pick_mask, place_mask, return_weights)
+        f_all = self.encoder.encode_text(torch.cat([ids, pids]))            # eq. 1, text (3B, T, D)
+        fused = self.fusion(f_o, f_all[:b], pick_mask, place_mask, return_weights)
         g_pick, g_place = grounding_map(self.encoder, f_o, pids, f_all[b:]).chunk(2)
         return (*fused, {"pick": g_pick, "place": g_place, "patches": f_o})
 
     def heads(self, x: torch.Tensor, feats: tuple) -> tuple[torch.Tensor, torch.Tensor]:
-        """Eqs. 9-12 on features(x, ids): the detail stem (once per image, shared by its Q
-        queries), both CUN decoders reading their grounding maps, and the grounding prior (config
-        "prior" > 0) -> logits (pick, place), each (Q B, H, W)."""
+        """Eqs. 9-12 on features(x, ids): the detail stem, both CUN decoders reading their grounding
+        maps, and the grounding prior (config "prior" > 0) -> logits (pick, place), each (B, H, W)."""
         ground, detail = feats[-1], self.detail(x)
-        q = feats[0].shape[0] // x.shape[0]
-        detail = detail.repeat(q, 1, 1, 1) if q > 1 else detail
         logits = (self.pick_decoder(feats[0], detail, ground["pick"]),
                   self.place_decoder(feats[1], detail, ground["place"]))
         if self.prior > 0:

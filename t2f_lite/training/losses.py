@@ -35,21 +35,6 @@ def heatmap_loss_floor(size: int = 224) -> float:
     return float(2 * np.sum(-t * np.log(t) - (1 - t) * np.log1p(-t)) / size ** 2)
 
 
-def spatial_ce(logit_pick: torch.Tensor, logit_place: torch.Tensor,
-               gt_pick: torch.Tensor, gt_place: torch.Tensor) -> torch.Tensor:
-    """The spatial softmax cross-entropy of the pick and place maps (a training term beside eq. 14,
-    training setting "softmax_ce"): each map's logits (B, H, W) as one softmax over its H W pixels,
-    against its Gaussian target normalised to sum to 1, summed over the two maps and averaged over
-    the batch. The BCE of eq. 14 scores every pixel on its own; this scores the one decision the
-    argmax of eqs. 11-12 makes (which pixel, so which part), so a second part's peak costs here
-    even where its BCE is small. Its floor is the targets' entropy, not 0."""
-    def ce(logits: torch.Tensor, gt: torch.Tensor) -> torch.Tensor:
-        p = gt.flatten(1)
-        p = p / p.sum(1, keepdim=True).clamp_min(1e-12)
-        return -(p * F.log_softmax(logits.flatten(1), 1)).sum(1).mean()
-    return ce(logit_pick, gt_pick) + ce(logit_place, gt_place)
-
-
 def map_bce(encoder, g: torch.Tensor, uv) -> torch.Tensor:
     """The BCE, averaged over maps and patches, of grounding maps g (N, grid, grid) or (N, P) against
     the pretraining's soft patch labels (encoder.patch_targets) at pixels uv (N, 2)."""

@@ -45,10 +45,6 @@ BENCHMARK_STAGES = [
     "python -m t2f_lite train --data {out}/train16k --init {out}/stage2.pt --lr 3e-4 --steps 4511 --seed 1 "
     "--out {out}/benchmark.pt",
 ]
-# the full recipe's training settings (train --set; training/step.py): four queries per image (its own
-# step and three relabelled pairs of its parts), the spatial softmax cross-entropy at weight 0.01, the
-# part grounding loss on every other named part (7)
-FULL_SETTINGS = "queries=4 softmax_ce=0.01 grounding_parts=7"
 RECIPES = {
     "quick": [
         "python -m t2f_lite dataset --out {out}/train3k --n 3000 --seed 0",
@@ -59,17 +55,12 @@ RECIPES = {
         "python -m t2f_lite evaluate --checkpoint {out}/benchmark.pt --episodes 50 --json "
         "--out {out}/benchmark_eval.json",
     ],
-    "full": [
-        "python -m t2f_lite dataset --out {out}/full6k --n 6000 --seed 1 --condition full",
-        "python -m t2f_lite dataset --out {out}/full3k_noise6 --n 3000 --seed 2 --condition full --noise-mm 6",
-        "python -m t2f_lite dataset --out {out}/open9k --n 9000 --seed 4 --condition open",
-        "python -m t2f_lite train --full --data {out}/full6k {out}/full3k_noise6 {out}/open9k --steps 2400 "
-        f"--set {FULL_SETTINGS} --seed 0 --out {{out}}/stage1.pt",
-        "python -m t2f_lite dagger --checkpoint {out}/stage1.pt --out {out}/dagger_full --n 1500 --seed 0 --condition full",
-        "python -m t2f_lite dagger --checkpoint {out}/stage1.pt --out {out}/dagger_open --n 1500 --seed 0 --condition open",
-        "python -m t2f_lite train --full --data {out}/full6k {out}/full3k_noise6 {out}/open9k {out}/dagger_full "
-        f"{{out}}/dagger_open --init {{out}}/stage1.pt --lr 3e-4 --steps 500 --set {FULL_SETTINGS} --seed 0 "
-        "--out {out}/full.pt",
+    "full": BENCHMARK_STAGES + [
+        "python -m t2f_lite dataset --out {out}/full8k --n 8000 --seed 1 --condition full",
+        "python -m t2f_lite dataset --out {out}/full4k_noise6 --n 4000 --seed 2 --condition full --noise-mm 6",
+        "python -m t2f_lite dataset --out {out}/open12k --n 12000 --seed 4 --condition open",
+        "python -m t2f_lite --threads 1 train --full --data {out}/full8k {out}/full4k_noise6 {out}/open12k "
+        "--init {out}/benchmark.pt --steps 5000 --lr 1e-3 --seed 0 --out {out}/full.pt",
         "python -m t2f_lite evaluate --checkpoint {out}/full.pt --conditions open --episodes 50 --json "
         "--out {out}/full_eval.json",
     ],

@@ -3,24 +3,18 @@ model's heatmaps, and the loss of eq. 14 with the grounding terms. train.run, `b
 notebook 06 all call these two functions, so the step is written once.
 
 - make_batch(model, demos, idx, rng, cfg): everything the step needs, drawn with rng (so a run is
-  deterministic for its seed): the RGB-D input x (B, 4, H, W); Q = cfg["queries"] instructions per
-  image (queries): its own step's (pick part, place part) and, for Q > 1, Q - 1 relabelled pairs of
-  the image's own named parts (relabelled_pairs: the part to grasp drawn uniformly from the parts in
-  sight, the place part uniformly from the others, so a part no task uses is asked about as often
-  as a task's; their pixels are the stored keypoint targets, dataset.keypoint_targets), every
-  instruction re-drawn in SEEN wording (language.instruction(..., "seen")) as token ids (Q B, T),
-  each word but "and" turned into [UNK] with probability cfg["unk_prob"] (so the model grounds an
-  instruction from the words it knows: unseen words are [UNK] at test time); the Gaussian targets
-  of eq. 14 (Q B, H, W) (dataset.gaussian_heatmap, the one function that makes them); and, for the
-  part grounding loss, cfg["grounding_parts"] = k captions per image of other named keypoints with
-  their pixels. The image tower runs once per image for its Q queries (model.features).
-- step_loss(model, batch, cfg): eq. 14 (losses.heatmap_loss) + cfg["softmax_ce"] times the spatial
-  softmax cross-entropy of the pick and place maps (losses.spatial_ce: one pixel out of H W, the
-  decision an argmax makes) + cfg["grounding_loss"] times the grounding terms
-  (losses.grounding_loss on every query's pick / place patches, and losses.part_grounding_loss on
-  the k other keypoints), and the parts of it as floats.
+  deterministic for its seed): the RGB-D input x (B, 4, H, W); instructions re-drawn in SEEN wording
+  from each demonstration's (pick part, place part, garment) (language.instruction(..., "seen"):
+  more seen phrasings per image, the same tasks) as token ids (B, T), each word but "and" turned
+  into [UNK] with probability cfg["unk_prob"] (so the model grounds an instruction from the words it
+  knows: unseen words are [UNK] at test time); the Gaussian targets of eq. 14 (B, H, W)
+  (dataset.gaussian_heatmap, the one function that makes them); and, for the part grounding loss,
+  cfg["grounding_parts"] = k captions per image of other named keypoints with their pixels.
+- step_loss(model, batch, cfg): eq. 14 (losses.heatmap_loss) + cfg["grounding_loss"] times the
+  grounding terms (losses.grounding_loss on the demonstration's pick / place patches, and
+  losses.part_grounding_loss on the k other keypoints), and the parts of it as floats.
 
-Shapes: B images, Q queries per image, H = W image side, T tokens, k extra keypoints per image.
+Shapes: B batch, H = W image side, T tokens, k extra keypoints per image.
 """
 from __future__ import annotations
 
@@ -33,8 +27,7 @@ from t2f_lite.data import language as L
 from t2f_lite.data.dataset import gaussian_heatmap
 from t2f_lite.perception.encoder import batch_rgbd, tokenize_batch
 from t2f_lite.training.captions import extra_keypoints, garment_noun, part_caption
-from t2f_lite.sim.garments import keypoint_names
-from t2f_lite.training.losses import grounding_loss, heatmap_loss, part_grounding_loss, spatial_ce
+from t2f_lite.training.losses import grounding_loss, heatmap_loss, part_grounding_loss
 
 
 def batch_instructions(demos: dict, idx: np.ndarray, rng: np.random.Generator) -> list[str]:
@@ -65,45 +58,14 @@ def part_queries(model, demos: dict, idx: np.ndarray, k: int, rng: np.random.Gen
     return ids, uv.transpose(1, 0, 2).reshape(-1, 2)
 
 
-def relabelled_pairs(demos: dict, idx: np.ndarray, n: int, rng: np.random.Generator
-                     ) -> tuple[list[str], list[str], np.ndarray, np.ndarray]:
-    """n relabelled queries per image of demos idx, query-major (row j B + b is image b's j-th):
-    (pick parts, place parts, pick pixels (n B, 2), place pixels (n B, 2)). The part to grasp is
-    drawn uniformly from the image's named parts in sight (demos["covered"] False: a gripper
-    cannot grasp what a fold covers), the place part uniformly from its other named parts; the
-    pick pixel is the part's keypoint pixel, the place pixel its stored target
-    (dataset.keypoint_targets): the expert's pixels of that pair on this state (gamma 1)."""
-    picks, places, puv, quv = [], [], [], []
-    for _ in range(n):
-        for i in idx:
-            names = keypoint_names(demos["garment"][i])
-            free = [j for j in range(len(names)) if not demos["covered"][i][j]]
-            a = free[int(rng.integers(len(free)))] if free else int(rng.integers(len(names)))
-            others = [j for j in range(len(names)) if j != a]
-            c = others[int(rng.integers(len(others)))]
-            picks.append(names[a])
-            places.append(names[c])
-            puv.append(demos["keypoints"][i][a])
-            quv.append(demos["targets"][i][c])
-    return picks, places, np.asarray(puv, np.float32).reshape(-1, 2), np.asarray(quv, np.float32).reshape(-1, 2)
-
-
 def make_batch(model, demos: dict, idx: np.ndarray, rng: np.random.Generator, cfg: dict) -> dict:
-    """The batch of demonstrations idx (see the module docstring): {"x" (B, 4, H, W), "ids" (Q B, T),
-    "gt_pick", "gt_place" (Q B, H, W) float32 tensors, "pick", "place" (Q B, 2) numpy pixels (rows
-    0 .. B-1 the demonstrations' own steps), and with cfg["grounding_parts"] = k > 0 "part_ids"
-    (k B, T) and "part_uv" (k B, 2)}. cfg needs "unk_prob", "grounding_parts" and "queries"
-    (train.step_config); Q > 1 needs the demonstrations' "targets" and "covered"."""
+    """The batch of demonstrations idx (see the module docstring): {"x" (B, 4, H, W), "ids" (B, T),
+    "gt_pick", "gt_place" (B, H, W) float32 tensors, "pick", "place" (B, 2) numpy pixels, and with
+    cfg["grounding_parts"] = k > 0 "part_ids" (k B, T) and "part_uv" (k B, 2)}. cfg needs "unk_prob"
+    and "grounding_parts" (train.TRAIN_DEFAULTS)."""
     x = batch_rgbd(demos["rgb"][idx], demos["depth"][idx])
     pick, place = demos["pick"][idx], demos["place"][idx]
-    texts = batch_instructions(demos, idx, rng)
-    q = int(cfg.get("queries", 1))
-    if q > 1:
-        pp, qp, puv, quv = relabelled_pairs(demos, idx, q - 1, rng)
-        gs = [demos["garment"][i] for i in idx] * (q - 1)
-        texts += [L.instruction(a, c, g, "seen", rng) for a, c, g in zip(pp, qp, gs)]
-        pick, place = np.concatenate([pick, puv]), np.concatenate([place, quv])
-    ids = word_dropout(tokenize_batch(texts, model.vocab, model.encoder.cfg.max_len),
+    ids = word_dropout(tokenize_batch(batch_instructions(demos, idx, rng), model.vocab, model.encoder.cfg.max_len),
                        model.and_id, float(cfg["unk_prob"]), rng)
     size = x.shape[-1]
     batch = {"x": x, "ids": ids, "gt_pick": torch.from_numpy(gaussian_heatmap(pick, size)),
@@ -116,10 +78,9 @@ def make_batch(model, demos: dict, idx: np.ndarray, rng: np.random.Generator, cf
 
 def step_loss(model, batch: dict, cfg: dict, mark: Callable[[str], None] | None = None
               ) -> tuple[torch.Tensor, dict]:
-    """The loss of one batch (make_batch) and its parts {"heatmap", "ce", "grounding", "parts",
-    "total"} as floats; cfg needs "grounding_loss" (the weight of both grounding terms) and
-    "softmax_ce" (the weight of losses.spatial_ce; 0 leaves it out). The batch's tensors go to the
-    model's device here. mark(name), if given, is called after "encoder" (eqs. 1-8 and the
+    """The loss of one batch (make_batch) and its parts {"heatmap", "grounding", "parts", "total"}
+    as floats; cfg needs "grounding_loss" (the weight of both grounding terms). The batch's tensors
+    go to the model's device here. mark(name), if given, is called after "encoder" (eqs. 1-8 and the
     grounding maps), "decoders" (eqs. 9-12 and the prior) and "losses" (bench train times them)."""
     mark = mark or (lambda name: None)
     dev = next(model.parameters()).device
@@ -129,16 +90,13 @@ def step_loss(model, batch: dict, cfg: dict, mark: Callable[[str], None] | None 
     lp, lq = model.heads(x, feats)
     mark("decoders")
     ground = feats[-1]
-    gt_pick, gt_place = batch["gt_pick"].to(dev), batch["gt_place"].to(dev)
-    heat = heatmap_loss(lp, lq, gt_pick, gt_place)
-    zero = heat.new_zeros(())
-    c = float(cfg.get("softmax_ce", 0.0))
-    ce = spatial_ce(lp, lq, gt_pick, gt_place) if c > 0 else zero
+    heat = heatmap_loss(lp, lq, batch["gt_pick"].to(dev), batch["gt_place"].to(dev))
     w = float(cfg["grounding_loss"])
+    zero = heat.new_zeros(())
     ground_term = grounding_loss(model, ground, batch["pick"], batch["place"]) if w > 0 else zero
     parts_term = part_grounding_loss(model, ground["patches"], batch["part_ids"].to(dev), batch["part_uv"]) \
         if w > 0 and "part_ids" in batch else zero
-    total = heat + c * ce + w * (ground_term + parts_term)
+    total = heat + w * (ground_term + parts_term)
     mark("losses")
-    return total, {"heatmap": float(heat.detach()), "ce": float(ce.detach()), "grounding": float(ground_term.detach()),
+    return total, {"heatmap": float(heat.detach()), "grounding": float(ground_term.detach()),
                    "parts": float(parts_term.detach()), "total": float(total.detach())}

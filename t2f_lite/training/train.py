@@ -10,8 +10,7 @@ Two configurations, kept apart:
   meta as "train_config". TRAIN_DEFAULTS are the quick recipe's train step (recipes.py): steps 1,300,
   batch 16 as in the paper, peak learning rate 2e-3 (the paper: 1e-4 for 100 epochs on a GPU; a CPU
   budget of minutes needs a larger step), seed 0, the part grounding loss on k = 3 other keypoints
-  per image, one query per image (queries > 1 adds relabelled pairs of the image's parts, full kind
-  only) and no spatial softmax cross-entropy (softmax_ce 0; step.py), the benchmark kind (only the train split: no unseen-task combination, no unseen wording;
+  per image, the benchmark kind (only the train split: no unseen-task combination, no unseen wording;
   "full" may read the full and open splits too), the CPU.
 
 - Data: training demonstrations of dataset.py (demos.py holds their images packed in memory). A
@@ -56,8 +55,7 @@ QUICK_DEMOS = 3000           # the quick recipe's data (recipes.py): train's def
 KINDS = {"benchmark": BENCHMARK_SPLITS, "full": TRAIN_SPLITS}      # a checkpoint kind -> the splits it reads
 # the training configuration: the quick recipe's train step (module docstring)
 TRAIN_DEFAULTS = {"steps": 1300, "batch": 16, "lr": 2e-3, "seed": 0, "grounding_parts": 3,
-                  "queries": 1, "softmax_ce": 0.0, "kind": "benchmark", "device": "cpu", "save_every": 200}
-MAX_QUERIES = 8              # instructions per training image (step.make_batch), at most
+                  "kind": "benchmark", "device": "cpu", "save_every": 200}
 UNK_PROB = 0.1               # word dropout (step.make_batch)
 GROUNDING_WEIGHT = 1.0       # the weight of both grounding terms (step.step_loss)
 WARMUP = 50                  # steps of linear warm-up before the cosine decay
@@ -67,8 +65,7 @@ CURVE_EVERY = 50             # the recorded training curve: the mean loss of eac
 
 def step_config(cfg: dict) -> dict:
     """What step.make_batch and step.step_loss read, from a training configuration."""
-    return {"unk_prob": UNK_PROB, "grounding_parts": cfg["grounding_parts"], "grounding_loss": GROUNDING_WEIGHT,
-            "queries": cfg["queries"], "softmax_ce": cfg["softmax_ce"]}
+    return {"unk_prob": UNK_PROB, "grounding_parts": cfg["grounding_parts"], "grounding_loss": GROUNDING_WEIGHT}
 
 
 def check_train_config(train_config: dict | None, demos: dict | None = None) -> dict:
@@ -91,22 +88,9 @@ def check_train_config(train_config: dict | None, demos: dict | None = None) -> 
     if not isinstance(k, (int, np.integer)) or isinstance(k, bool) or not 0 <= k <= most:
         raise ValueError(f"training setting 'grounding_parts' must be an integer between 0 and {most} (the named "
                          f"keypoints of the smallest garment besides the pick and place parts), got {k!r}")
-    q, c = cfg["queries"], cfg["softmax_ce"]
-    if not isinstance(q, (int, np.integer)) or isinstance(q, bool) or not 1 <= q <= MAX_QUERIES:
-        raise ValueError(f"training setting 'queries' must be an integer between 1 (the demonstration's own step) "
-                         f"and {MAX_QUERIES}, got {q!r}")
-    if q > 1 and cfg["kind"] != "full":
-        raise ValueError("training setting 'queries' > 1 relabels pairs of any named parts, which could ask a "
-                         "held-out task's combination: it needs the full kind (--full); the benchmark kind "
-                         "trains with queries=1")
-    if isinstance(c, bool) or not isinstance(c, (int, float, np.floating)) or not np.isfinite(c) or c < 0:
-        raise ValueError(f"training setting 'softmax_ce' must be a finite weight >= 0, got {c!r}")
     if demos is None:
         return cfg
     check_train_split(demos, "training", KINDS[cfg["kind"]])
-    if q > 1 and not all(key in demos for key in ("targets", "covered")):
-        raise ValueError("training setting 'queries' > 1 needs the demonstrations' keypoint targets and cover "
-                         "flags ('targets', 'covered'); folders made by `python -m t2f_lite dataset` store them")
     if k > 0 and "keypoints" not in demos:
         raise ValueError("training setting 'grounding_parts' > 0 needs the demonstrations' keypoint pixels "
                          "('keypoints'); make them with dataset.make_shard / `python -m t2f_lite dataset`, "
