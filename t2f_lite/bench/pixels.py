@@ -6,8 +6,9 @@
 per garment), run with the model acting at every step; at each step the expert's pick and place
 pixels are computed on the model's own state (dataset.expert_pixels) and compared with the model's.
 Per garment, for first steps (a flat garment) and for later steps (the state the model's earlier
-folds left): the median and p90 pick and place errors (px), the share of picks and of places over
-10 px (the wrong part, often its mirror twin) and the step count.
+folds left): the median and p90 pick and place errors (px, and the medians in mm on the table:
+MM_PER_PX), the share of picks and of places over 10 px (the wrong part, often its mirror twin)
+and the step count.
 
 On N test demonstrations per condition (SI and UT; dataset.make_shard with seed S), per task: the
 median distance (px at 224; 1 px = 4 mm) from the expert's pick / place pixel to the model's action
@@ -26,6 +27,7 @@ from t2f_lite.data.dataset import expert_pixels, make_shard
 from t2f_lite.data.protocol import CONDITIONS, EVAL_SEED_BASE, pixels_to_table
 from t2f_lite.data.tasks import TASK_NAMES, open_plan
 from t2f_lite.perception.model import load_model, predict
+from t2f_lite.sim.camera import IMAGE_SIZE, VIEW_SPAN_M
 from t2f_lite.sim.cloth import make_garment, pick_place
 from t2f_lite.sim.garments import GARMENT_KINDS
 from t2f_lite.sim.rendering import render
@@ -33,14 +35,19 @@ from t2f_lite.training.demos import demos_from_records
 from t2f_lite.training.diagnostics import pixel_distances
 
 
+MM_PER_PX = 1000.0 * VIEW_SPAN_M / IMAGE_SIZE     # a pixel's width on the table plane (4.02 mm at 224 px)
+
+
 def _errors(rows: list[tuple[float, float]]) -> dict:
-    """Median / p90 pick and place errors (px) and the shares over 10 px of (pick, place) rows."""
+    """Median / p90 pick and place errors (px; the medians also in mm, MM_PER_PX) and the shares
+    over 10 px of (pick, place) rows."""
     if not rows:
         return {"n": 0}
     e = np.asarray(rows)
     out = {"n": len(rows)}
     for j, key in enumerate(("pick", "place")):
         out[f"{key}_median_px"] = round(float(np.median(e[:, j])), 2)
+        out[f"{key}_median_mm"] = round(float(np.median(e[:, j])) * MM_PER_PX, 1)
         out[f"{key}_p90_px"] = round(float(np.percentile(e[:, j], 90)), 2)
         out[f"{key}_over_10px"] = round(float(np.mean(e[:, j] > 10)), 3)
     return out
