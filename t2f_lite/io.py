@@ -5,6 +5,7 @@ name in the same folder and is renamed into place, so a crash leaves either the 
 """
 from __future__ import annotations
 
+import hashlib
 import json
 import os
 import tempfile
@@ -77,3 +78,16 @@ def load_torch(path: str | os.PathLike) -> Any:
         why = "it is not a weights-only torch file" if "Weights only load failed" in str(exc) \
             else f"{type(exc).__name__}: {str(exc).strip()[:160]}"
         raise ValueError(f"checkpoint {path} is damaged or not a t2f_lite checkpoint ({why})") from None
+
+
+def sha256(data: bytes | str | os.PathLike) -> str:
+    """The SHA-256 of bytes or of a file (read in 1 MiB blocks): what a shipped file or a
+    checkpoint is checked or recorded by."""
+    h = hashlib.sha256()
+    if isinstance(data, (bytes, bytearray, memoryview)):
+        h.update(data)
+        return h.hexdigest()
+    with open(data, "rb") as f:
+        for block in iter(lambda: f.read(1 << 20), b""):
+            h.update(block)
+    return h.hexdigest()

@@ -8,10 +8,11 @@ import torch
 
 from t2f_lite.commands.main import main
 from t2f_lite.data import language as L
-from t2f_lite.data.dataset import (CONDITIONS, TRAIN_SPLITS, _episode_plan, check_train_split,
+from t2f_lite.data.dataset import (CONDITIONS, TRAIN_SPLITS, check_train_split, episode_plan,
                                    expert_pixels, load_shard, make_shard)
 from t2f_lite.data.protocol import pixels_to_table
 from t2f_lite.data.tasks import oracle_action, unseen_combinations
+from t2f_lite.io import sha256
 from t2f_lite.perception.model import CHECKPOINTS, load_model, predict
 from t2f_lite.sim.cloth import copy_cloth, is_covered, make_garment, pick_place
 from t2f_lite.sim.garments import keypoint_names
@@ -42,7 +43,7 @@ def test_folder_is_a_demonstration_folder(folder):
     check_train_split(demos, "full training", TRAIN_SPLITS)          # what train --full checks
     assert set(demos["condition"]) == {"full"}
     assert index["dagger"]["checkpoint"] == "full"
-    assert index["dagger"]["checkpoint_sha256"] == dagger.sha256_file(CHECKPOINTS["full"])
+    assert index["dagger"]["checkpoint_sha256"] == sha256(CHECKPOINTS["full"])
     assert not list(folder.glob(".*"))                               # no temporary file left
     for d, name in zip(index["demos"], demos["pick_part"]):
         assert d["step"] >= 1 and d["pick_part"] == name              # the flat first state is not recorded
@@ -59,7 +60,7 @@ def test_records_are_the_expert_on_the_models_own_states(folder, model):
     rng = np.random.default_rng([0, CONDITIONS.index("full"), 0, dagger.STREAM])
     row, k, away, stacks = 0, 0, 0, 0
     while row < N:
-        task, garment, steps, gseed = _episode_plan("full", k, rng)
+        task, garment, steps, gseed = episode_plan("full", 0, k, rng)
         k += 1
         cloth = make_garment(garment, gseed)
         expert = make_garment(garment, gseed)                        # the expert's own run, for comparison

@@ -205,15 +205,17 @@ def keypoint_targets(cloth, depth: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     return targets, covered
 
 
-def _episode_plan(condition: str, k: int, rng: np.random.Generator) -> tuple[str, str, tuple, int]:
-    """Episode k of a condition: (task, garment, steps, garment seed), deterministic in (rng, k);
-    the task of an open plan is "open"."""
+def episode_plan(condition: str, shard: int, k: int, rng: np.random.Generator) -> tuple[str, str, tuple, int]:
+    """Episode k of a shard of a condition: (task, garment, steps, garment seed), deterministic in
+    (rng, shard, k); the task of an open plan is "open". make_shard and DAgger's rollouts
+    (training/dagger.py) draw their episodes with it."""
+    k = shard * 7 + k
     if condition == "open":
         garment = GARMENT_KINDS[k % len(GARMENT_KINDS)]
         seed = int(rng.integers(0, TEST_SEED_BASE))
         return "open", garment, open_plan(garment, seed, rng), seed
     task = TASK_NAMES[k % len(TASK_NAMES)]
-    if condition in ("train", "full"):          # the same plans; _keep decides which steps are stored
+    if condition in ("train", "full"):          # the same plans; kept decides which steps are stored
         plans = training_plans(task)
         steps = plans[int(rng.integers(len(plans)))]
         seed = int(rng.integers(0, TEST_SEED_BASE))
@@ -223,7 +225,9 @@ def _episode_plan(condition: str, k: int, rng: np.random.Generator) -> tuple[str
     return task, TASKS[task].garment, steps, seed
 
 
-def _keep(condition: str, sub) -> bool:
+def kept(condition: str, sub) -> bool:
+    """Whether a condition's data store sub-task `sub`: every step in full and open, the unseen-task
+    steps only in UT, the others elsewhere (tasks.py)."""
     if condition in ("full", "open"):
         return True
     return sub.unseen if condition == "UT" else not sub.unseen
@@ -243,11 +247,11 @@ def make_shard(condition: str, seed: int, shard: int, n: int, size: int = IMAGE_
     demos: list[dict] = []
     k = 0
     while len(demos) < n:
-        task, garment, steps, gseed = _episode_plan(condition, shard * 7 + k, rng)
+        task, garment, steps, gseed = episode_plan(condition, shard, k, rng)
         k += 1
         for rec in episode(garment, steps, gseed, size, noise_m):
             sub = rec["sub"]
-            if not _keep(condition, sub):
+            if not kept(condition, sub):
                 continue
             rec["instruction"] = L.instruction(sub.pick, sub.place, garment, _wording(condition), rng)
             rec.update(task=task, garment=garment, condition=condition, seed=gseed)

@@ -8,11 +8,11 @@ pick and place pixels for the same sub-task (dataset.expert_pixels). Aggregating
 with the expert data and retraining is one DAgger iteration (`train --full --data EXPERT DAGGER`).
 
 Stated choices:
-- Episodes: drawn as dataset.make_shard draws them (dataset._episode_plan) for the condition, from
+- Episodes: drawn as dataset.make_shard draws them (dataset.episode_plan) for the condition, from
   the generator keyed (seed, condition, shard, STREAM): make_shard's key with a fourth entry, so the
   garments and plans are not those of the expert folder of the same seed. Conditions: "full" and
   "open" (the full checkpoint's splits) and "train" (the benchmark's; its unseen-task steps are
-  executed by the expert, as under the protocol's SI, and never recorded: dataset._keep).
+  executed by the expert, as under the protocol's SI, and never recorded: dataset.kept).
 - The first step is not recorded: its state is the flat garment, the same distribution as the
   expert data's first steps whatever the model does; the targets are the later steps. The model
   still acts on it, so the later states are its own.
@@ -35,7 +35,6 @@ SHA-256, the stream.
 """
 from __future__ import annotations
 
-import hashlib
 import os
 from pathlib import Path
 
@@ -43,10 +42,11 @@ import numpy as np
 import torch
 
 from t2f_lite.data import language as L
-from t2f_lite.data.dataset import (CONDITIONS, SHARD_SIZE, TRAIN_SPLITS, _episode_plan, _keep,
+from t2f_lite.data.dataset import (CONDITIONS, SHARD_SIZE, TRAIN_SPLITS, episode_plan, kept,
                                    expert_pixels, keypoint_pixels, keypoint_targets, run_shards,
                                    write_index, write_shard)
 from t2f_lite.data.protocol import pixels_to_table
+from t2f_lite.io import sha256
 from t2f_lite.data.tasks import oracle_action
 from t2f_lite.perception.model import PerceptionModel, checkpoint_path, load_model, predict
 from t2f_lite.sim.cloth import copy_cloth, is_covered, make_garment, pick_place
@@ -70,7 +70,7 @@ def rollout(model: PerceptionModel, task: str, garment: str, steps: tuple, seed:
         buried = is_covered(cloth, cloth.keypoints[sub.pick]) and not is_covered(expert, expert.keypoints[sub.pick])
         pick_place(expert, *oracle_action(expert, sub))
         rgb, depth = render(cloth, size)
-        if not _keep(condition, sub):             # an unseen-task step of "train": the expert's
+        if not kept(condition, sub):             # an unseen-task step of "train": the expert's
             pick_place(cloth, *oracle_action(cloth, sub))
             continue
         text = L.instruction(sub.pick, sub.place, garment, "seen", rng)
@@ -97,7 +97,7 @@ def make_shard(model: PerceptionModel, condition: str, seed: int, shard: int, n:
         if k >= MAX_EPISODES_PER_DEMO * n:
             raise ValueError(f"DAgger shard {shard}: {k} {condition} episodes left only {len(demos)} "
                              f"recordable states of the {n} asked (every later pick part buried?)")
-        task, garment, steps, gseed = _episode_plan(condition, shard * 7 + k, rng)
+        task, garment, steps, gseed = episode_plan(condition, shard, k, rng)
         k += 1
         demos.extend(rollout(model, task, garment, steps, gseed, condition, rng)[:n - len(demos)])
     return demos
@@ -119,15 +119,6 @@ def _write_shard(args: tuple) -> list[dict]:
     return rows
 
 
-def sha256_file(path: str | os.PathLike) -> str:
-    """The SHA-256 hex digest of a file (the checkpoint's provenance)."""
-    h = hashlib.sha256()
-    with open(path, "rb") as f:
-        for block in iter(lambda: f.read(1 << 20), b""):
-            h.update(block)
-    return h.hexdigest()
-
-
 def generate(checkpoint: str | os.PathLike, out_dir: str | os.PathLike, n: int, seed: int = 0,
              condition: str = "full", workers: int = 2, progress: bool = True) -> Path:
     """n DAgger records (the module docstring) of the perception checkpoint `checkpoint` ("full",
@@ -144,7 +135,7 @@ def generate(checkpoint: str | os.PathLike, out_dir: str | os.PathLike, n: int, 
     if not isinstance(workers, (int, np.integer)) or isinstance(workers, bool) or workers < 1:
         raise ValueError(f"workers must be an integer >= 1, got {workers!r}")
     path = str(checkpoint_path(checkpoint).resolve())
-    key = (path, sha256_file(path))
+    key = (path, sha256(path))
     if key not in _MODELS:
         _MODELS[key] = load_model(path)          # a ValueError here if it is not a perception checkpoint
     size = _MODELS[key].encoder.cfg.image_size
