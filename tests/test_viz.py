@@ -131,6 +131,21 @@ def test_plot_curve():
         images.plot_curve({"a": [1, 2]}, size=(10, 10))
 
 
+def test_plot_curve_legend_avoids_the_data():
+    """The legend sits in a corner the curves leave free: top right for a falling curve, top left
+    for a rising one (whose end is at the top right)."""
+    def legend_left(ys):
+        img = images.plot_curve(ys, size=(320, 200))
+        inside = img[13:163, 61:305].astype(int)       # the plot area (58..308 x 10..166) within its frame
+        text = np.all(inside < 80, axis=2)             # dark: only the legend's label is, in there
+        cols = np.nonzero(text.any(axis=0))[0]
+        rows = np.nonzero(text.any(axis=1))[0]
+        assert cols.size and rows.max() < 75           # drawn, in the top half
+        return cols.mean() < 122
+    assert not legend_left({"falling": list(np.linspace(1.0, 0.0, 40))})
+    assert legend_left({"rising": list(np.linspace(0.0, 1.0, 40))})
+
+
 def test_plot_curve_x_values_reference_lines_and_labels():
     ys = {"train": [0.3, 0.2, 0.15], "held-out": [0.25, 0.18]}
     img = images.plot_curve(ys, x={"train": [25, 75, 125], "held-out": [100, 150]}, hlines={"floor": 0.1},

@@ -308,6 +308,18 @@ def _dashed_hline(img: np.ndarray, x_a: int, x_b: int, y: int, color, dash: int 
         cv2.line(img, (xa, y), (min(x_b, xa + dash), y), color, 2, cv2.LINE_AA)
 
 
+def _legend_corner(drawn: np.ndarray, area: tuple[int, int, int, int], w: int, h: int) -> tuple[int, int]:
+    """The top-left pixel of a w x h legend box at the place of the plot area (its top right, top
+    left, bottom right, bottom left corner, then the middle of its right or left side: the first of
+    the least covered) where it hides the fewest drawn pixels (drawn: H x W bool, the data and
+    reference lines)."""
+    x0, y0, x1, y1 = area
+    right, left, middle = x1 - 2 - w, x0 + 2, (y0 + y1 - h) // 2
+    corners = [(right, y0 + 2), (left, y0 + 2), (right, y1 - 2 - h), (left, y1 - 2 - h), (right, middle), (left, middle)]
+    hidden = [int(drawn[max(y, 0):y + h + 1, max(x, 0):x + w + 1].sum()) for x, y in corners]
+    return corners[int(np.argmin(hidden))]
+
+
 def plot_curve(ys: dict[str, Sequence[float]], size: tuple[int, int] = (480, 320), title: str = "",
                xlabel: str = "step", logy: bool = False, ylabel: str = "",
                x: dict[str, Sequence[float]] | None = None, hlines: dict[str, float] | None = None,
@@ -319,7 +331,8 @@ def plot_curve(ys: dict[str, Sequence[float]], size: tuple[int, int] = (480, 320
     leave gaps. logy plots log10 of positive values. ylabel: the y axis's label (quantity and unit),
     written upwards at the left. hlines: {name: y} horizontal reference lines (dashed, in the legend;
     e.g. a loss's floor). marks: names of series drawn with a dot at every value too (sparse series).
-    xlim: the x range (default: the series' smallest to largest x).
+    xlim: the x range (default: the series' smallest to largest x). The legend goes in a corner of the
+    plot area, or the middle of a side, where it hides the fewest drawn pixels (top right when free).
     """
     if not isinstance(ys, dict) or not ys:
         raise ValueError("ys must be a non-empty dict {name: list of numbers}")
@@ -395,6 +408,7 @@ def plot_curve(ys: dict[str, Sequence[float]], size: tuple[int, int] = (480, 320
     _frame_and_labels(img, (x0, y0, x1, y1), top, xlabel, ylabel, title, font, fs)
 
     # reference lines, then the series (NaN breaks a line into segments), then the legend
+    before = img.copy()
     n_series = len(series)
     for k, (name, v) in enumerate(lines.items()):
         _dashed_hline(img, x0 + 1, x1 - 1, int(round(float(px(xmin, v)[1]))), PALETTE[(n_series + k) % len(PALETTE)])
@@ -418,12 +432,13 @@ def plot_curve(ys: dict[str, Sequence[float]], size: tuple[int, int] = (480, 320
                 cv2.circle(img, tuple(int(round(c)) for c in p), 3, color, -1, cv2.LINE_AA)
     names = list(series) + list(lines)
     lw = max(cv2.getTextSize(name, font, fs, 1)[0][0] for name in names)
-    cv2.rectangle(img, (x1 - lw - 34, y0 + 2), (x1 - 2, y0 + 4 + 14 * len(names)), (255, 255, 255), -1)
+    bx, by = _legend_corner(np.any(img != before, axis=2), (x0, y0, x1, y1), lw + 32, 14 * len(names) + 2)
+    cv2.rectangle(img, (bx, by), (bx + lw + 32, by + 14 * len(names) + 2), (255, 255, 255), -1)
     for k, name in enumerate(names):
         color = PALETTE[k % len(PALETTE)]
         (tw, th), _ = cv2.getTextSize(name, font, fs, 1)
-        yy = y0 + 14 + 14 * k
-        xx = x1 - lw - 30
+        yy = by + 12 + 14 * k
+        xx = bx + 4
         if k < n_series:
             cv2.line(img, (xx, yy - th // 2), (xx + 18, yy - th // 2), color, 2, cv2.LINE_AA)
         else:
