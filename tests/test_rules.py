@@ -57,6 +57,7 @@ def refusal(command: str) -> str:
     ("fold the slacks in half from the bottom up", [("right_leg", "right_waist"), ("left_leg", "left_waist")]),
     ("fold the pants in half from top to bottom", [("left_waist", "left_leg"), ("right_waist", "right_leg")]),
     ("fold the trousers from the top down", [("left_waist", "left_leg"), ("right_waist", "right_leg")]),
+    ("fold the waistband of the slacks down to the knees", [("left_waist", "left_knee"), ("right_waist", "right_knee")]),
     ("fold the bottom of the shirt up", [("bottom_middle", "collar")]),
     ("fold the left leg of the trousers up", [("left_leg", "left_waist")]),
     ("Fold the towel in half diagonally from the bottom left corner to the top right corner",
