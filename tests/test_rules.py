@@ -44,6 +44,7 @@ def refusal(command: str) -> str:
     ("fold the sleeve on the left in", [("left_sleeve", "centre")]),
     ("put the corner at the bottom right of the cloth on the centre", [("bottom_right", "centre")]),
     ("fold the left sleeve of the shirt across to the right sleeve", [("left_sleeve", "right_sleeve")]),
+    ("lay the right sleeve of the tee across its chest", [("right_sleeve", "centre")]),     # the chest: the centre
     # directions
     ("fold the cloth in half top to bottom", [("top_middle", "bottom_middle")]),
     ("fold the towel left to right", [("left_middle", "right_middle")]),
@@ -160,6 +161,7 @@ def test_whole_tasks_stay_macros_and_mixed_commands_use_them_only_when_they_agre
     ("Fold the left sleeve of the towel to the centre", ["a towel has no left sleeve", "its parts: top left corner"]),
     ("bring the collar of the jeans down", ["trousers have no collar", "left waist"]),
     ("fold the crotch of the tee to the collar", ["a T-shirt has no crotch", "left sleeve"]),
+    ("fold the top left corner of the towel to its chest", ["a towel has no chest", "its parts:"]),
     ("fold the pocket of the shirt to the centre", ["a T-shirt has no pocket", "its parts:"]),
     ("fold the left sleeve onto the left leg", ["no one garment has all the parts named",
                                                 "a T-shirt has no left leg"]),

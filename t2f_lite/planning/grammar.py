@@ -63,10 +63,10 @@ NOUNS_SAID = {  # word -> noun; plurals below
     "arm": "sleeve", "cuff": "cuff", "shoulder": "shoulder", "leg": "leg", "knee": "knee",
     "waist": "waist", "waistband": "waist", "waistline": "waist", "hem": "hem", "collar": "collar",
     "neckline": "collar", "neck": "collar", "neckband": "collar", "crotch": "crotch",
-    "centre": "centre", "center": "centre", "inner": "centre", "middle": "middle",
+    "centre": "centre", "center": "centre", "inner": "centre", "middle": "middle", "chest": "chest",
 }
 PLURALS_SAID = {w + "s": n for w, n in NOUNS_SAID.items()
-                if w not in ("half", "crotch", "centre", "center", "inner", "middle", "neck")}
+                if w not in ("half", "crotch", "centre", "center", "inner", "middle", "neck", "chest")}
 PLURALS_SAID["halves"] = "side"
 QUANTIFIERS = {"both": 2, "two": 2, "three": 3, "four": 4, "all": 0, "each": 0, "every": 0}
 DETERMINERS = ("the", "its", "my", "this", "that", "these", "those", "your")
@@ -117,7 +117,7 @@ NOUNS = {  # garment -> noun -> {sides: keypoint}, in the order a plural expands
                "collar": {(): "collar"}, "hem": {(): "bottom_middle", ("bottom",): "bottom_middle"},
                "corner": {("bottom", "left"): "bottom_left", ("bottom", "right"): "bottom_right"},
                "edge": _edges("tshirt"), "side": _edges("tshirt"),
-               "centre": {(): "centre"}, "middle": {(): "centre"}},
+               "centre": {(): "centre"}, "middle": {(): "centre"}, "chest": {(): "centre"}},
     "trousers": {"leg": _pair("left_leg", "right_leg"), "cuff": _pair("left_leg", "right_leg"),
                  "hem": _pair("left_leg", "right_leg"), "knee": _pair("left_knee", "right_knee"),
                  "waist": {(): "waist_middle", **_pair("left_waist", "right_waist")},
