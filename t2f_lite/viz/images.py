@@ -309,15 +309,15 @@ def _dashed_hline(img: np.ndarray, x_a: int, x_b: int, y: int, color, dash: int 
 
 
 def _legend_corner(drawn: np.ndarray, area: tuple[int, int, int, int], w: int, h: int) -> tuple[int, int]:
-    """The top-left pixel of a w x h legend box at the place of the plot area (its top right, top
-    left, bottom right, bottom left corner, then the middle of its right or left side: the first of
-    the least covered) where it hides the fewest drawn pixels (drawn: H x W bool, the data and
-    reference lines)."""
+    """The top-left pixel of a w x h legend box inside the plot area `area` (x0, y0, x1, y1) where it
+    hides the fewest drawn pixels (drawn: H x W bool, the data and reference lines). The places, in
+    the order that breaks ties: the top right, top left, bottom right and bottom left corners, then
+    the middle of the right and of the left side."""
     x0, y0, x1, y1 = area
     right, left, middle = x1 - 2 - w, x0 + 2, (y0 + y1 - h) // 2
-    corners = [(right, y0 + 2), (left, y0 + 2), (right, y1 - 2 - h), (left, y1 - 2 - h), (right, middle), (left, middle)]
-    hidden = [int(drawn[max(y, 0):y + h + 1, max(x, 0):x + w + 1].sum()) for x, y in corners]
-    return corners[int(np.argmin(hidden))]
+    places = [(right, y0 + 2), (left, y0 + 2), (right, y1 - 2 - h), (left, y1 - 2 - h), (right, middle), (left, middle)]
+    hidden = [int(drawn[max(y, 0):y + h + 1, max(x, 0):x + w + 1].sum()) for x, y in places]
+    return places[int(np.argmin(hidden))]
 
 
 def plot_curve(ys: dict[str, Sequence[float]], size: tuple[int, int] = (480, 320), title: str = "",
