@@ -431,15 +431,15 @@ def resolve(part: Part, garment: str, pick: str | None = None) -> list[str]:
 
 def widen(part: Part, garment: str) -> list[str]:
     """The points of the garment a side phrase spans, one per side below it: "the top" of trousers
-    (the middle of the waist) spans the left and the right waist; so does a noun said without a side
-    whose middle point has a left and a right one ("the waist" of trousers: "fold the waist down to
-    the knees", each side's waist to its knee); [] for other phrases."""
+    (the middle of the waist) spans the left and the right waist; a noun said without a side whose
+    middle point has others beside it spans what its plural names ("the waist" of trousers: both
+    waists, so "fold the waist down to the knees" takes each side's waist to its knee); [] for other
+    phrases."""
     if len(part.groups) != 1:
         return []
     if part.noun is not None:
-        table = {frozenset(k): p for k, p in NOUNS[garment].get(part.noun, {}).items()}
-        pair = [table.get(frozenset({"left"})), table.get(frozenset({"right"}))]
-        return pair if not part.groups[0] and frozenset() in table and all(pair) else []
+        table = NOUNS[garment].get(part.noun, {})
+        return _lookup(table, frozenset(), True) if () in table and len(table) > 1 and not part.groups[0] else []
     keys = {frozenset(k): p for k, p in COMPASS[garment].items()}
     sides = part.groups[0]
     below = [(len(k - sides), p) for k, p in keys.items() if k > sides]

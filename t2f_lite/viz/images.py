@@ -308,7 +308,7 @@ def _dashed_hline(img: np.ndarray, x_a: int, x_b: int, y: int, color, dash: int 
         cv2.line(img, (xa, y), (min(x_b, xa + dash), y), color, 2, cv2.LINE_AA)
 
 
-def _legend_corner(drawn: np.ndarray, area: tuple[int, int, int, int], w: int, h: int) -> tuple[int, int]:
+def _legend_place(drawn: np.ndarray, area: tuple[int, int, int, int], w: int, h: int) -> tuple[int, int]:
     """The top-left pixel of a w x h legend box inside the plot area `area` (x0, y0, x1, y1) where it
     hides the fewest drawn pixels (drawn: H x W bool, the data and reference lines). The places, in
     the order that breaks ties: the top right, top left, bottom right and bottom left corners, then
@@ -432,8 +432,9 @@ def plot_curve(ys: dict[str, Sequence[float]], size: tuple[int, int] = (480, 320
                 cv2.circle(img, tuple(int(round(c)) for c in p), 3, color, -1, cv2.LINE_AA)
     names = list(series) + list(lines)
     lw = max(cv2.getTextSize(name, font, fs, 1)[0][0] for name in names)
-    bx, by = _legend_corner(np.any(img != before, axis=2), (x0, y0, x1, y1), lw + 32, 14 * len(names) + 2)
-    cv2.rectangle(img, (bx, by), (bx + lw + 32, by + 14 * len(names) + 2), (255, 255, 255), -1)
+    bw, bh = lw + 32, 14 * len(names) + 2                      # the legend box
+    bx, by = _legend_place(np.any(img != before, axis=2), (x0, y0, x1, y1), bw, bh)
+    cv2.rectangle(img, (bx, by), (bx + bw, by + bh), (255, 255, 255), -1)
     for k, name in enumerate(names):
         color = PALETTE[k % len(PALETTE)]
         (tw, th), _ = cv2.getTextSize(name, font, fs, 1)
