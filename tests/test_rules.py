@@ -11,11 +11,11 @@ import numpy as np
 import pytest
 
 from t2f_lite.data import language
-from t2f_lite.data.tasks import TASKS, SubTask, Task, run_oracle
+from t2f_lite.data.tasks import TASKS, SubTask, Task, oracle_action, run_oracle
 from t2f_lite.experiments.planner_eval import final_state
-from t2f_lite.planning import grammar
+from t2f_lite.planning import grammar, layout
 from t2f_lite.planning.planner import PlanError, build_prompt, describe_scene, plan, rule_based, task_subtasks
-from t2f_lite.sim.cloth import keypoint_xy, make_garment
+from t2f_lite.sim.cloth import keypoint_xy, make_garment, pick_place
 from t2f_lite.sim.garments import GARMENT_KINDS, keypoint_names
 from t2f_lite.sim.metrics import SUCCESS_MPD_M, mpd
 
@@ -94,6 +94,47 @@ def refusal(command: str) -> str:
 ])
 def test_constructions(command, want):
     assert steps(command) == want
+
+
+@pytest.mark.parametrize("command, want, note", [
+    # parts an earlier fold laid on each other are one stack, folded once at the part beneath
+    ("fold the left leg of the jeans onto the right leg, then fold the legs up to the waist",
+     [("left_leg", "right_leg"), ("right_leg", "right_waist")], "the left leg lies on the right leg"),
+    ("fold the right leg of the slacks over the left one and then fold them up to the waistband",
+     [("right_leg", "left_leg"), ("left_leg", "left_waist")], "the right leg lies on the left leg"),
+    ("fold the chinos in half lengthwise, then bring both legs up to the waist",
+     [("left_waist", "right_waist"), ("left_leg", "right_leg"), ("right_leg", "right_waist")],
+     "the left leg lies on the right leg"),
+    ("fold the top left corner of the napkin to the bottom left corner, then fold both right corners to the "
+     "bottom left corner", [("top_left", "bottom_left"), ("bottom_right", "bottom_left")],
+     "the top right corner lies on the bottom right corner"),
+    # parts still apart fold one by one, and a part named alone stays alone
+    ("fold the left sleeve of the tee in, then fold both sleeves to the collar",
+     [("left_sleeve", "centre"), ("right_sleeve", "collar"), ("left_sleeve", "collar")], None),
+    ("fold the left leg of the jeans onto the right leg, then fold the left leg up to the right waist",
+     [("left_leg", "right_leg"), ("left_leg", "right_waist")], None),
+])
+def test_a_stack_folds_as_one(command, want, note):
+    got = plan(command)
+    assert [language.parse_instruction(s) for s in got] == want
+    said = [n for n in got.notes if " on the " in n and "moves them together" in n]
+    assert (said[0].startswith(note) if note else not said), got.notes
+
+
+def test_the_paper_model_of_a_fold_matches_the_simulator():
+    """The parts layout.py stacks after each task's first fold lie on each other (within STACK_M) in
+    the simulator after the expert's fold too, and every first fold stacks some."""
+    for t in TASKS.values():
+        cloth = make_garment(t.garment, 3, angle_deg=0.0, shift=(0.0, 0.0))
+        sub = t.steps[0]
+        pick_place(cloth, *oracle_action(cloth, sub))
+        state = layout.fold(layout.flat(t.garment), sub.pick, sub.place)
+        stacked = [g for g in layout.stacks(state, list(keypoint_names(t.garment))) if len(g) > 1]
+        assert stacked, t.name
+        for group in stacked:
+            for part in group[1:]:
+                gap = np.linalg.norm(keypoint_xy(cloth, part) - keypoint_xy(cloth, group[0]))
+                assert gap < layout.STACK_M, (t.name, part, group[0], gap)
 
 
 def test_the_papers_examples():

@@ -9,6 +9,10 @@ them like any model's answer.
   direction ("in half from left to right", "right over left", "in half from the top") is planned
   from what it says. Figure 2: a fold of one side onto the other on a garment with no point at the
   middle of that side (trousers) moves the side's two ends, the waist and then the leg (`_ends`).
+- Parts an earlier fold laid on each other are one stack (layout.py, a paper model of the folds): a
+  later fold of them all is one step at the part beneath ("the left leg onto the right leg, then the
+  legs up to the waist" is the trousers fold; "them" after "the left leg onto the right leg" is both
+  legs), said in a note (`unstack`).
 - A command none of whose clauses names a part describes a whole fold (`read_whole`, `plan_whole`):
   - count words decide how many folds: "a triangle", "diagonally", "in half", "once" are one;
     "twice", "quarters", "a small triangle", "again" (or a second clause) are two;
@@ -39,7 +43,7 @@ from typing import Sequence
 
 from t2f_lite.data import language
 from t2f_lite.data.tasks import TASKS
-from t2f_lite.planning import grammar
+from t2f_lite.planning import grammar, layout
 from t2f_lite.planning.grammar import Part, PartError
 from t2f_lite.planning.prompt import MAX_SUBTASKS, REASONING, REFUSAL_PREFIX, Messages, format_answer
 from t2f_lite.sim.garments import GARMENT_KINDS, keypoint_names
@@ -63,6 +67,8 @@ class Fold:
     pick: object
     place: object = None
     adverb: str | None = None
+    them: bool = False  # pick "ref" said as "them" / "they"
+    along: object = None  # a Part moved with pick: what "them" adds after "the left leg onto the right leg"
 
 
 @dataclass
@@ -86,7 +92,7 @@ def parse_clause(words: Sequence[str]) -> Clause:
         if c.kind == "part" and expecting:
             out.folds[-1].place, expecting = c.value, False
         elif c.kind in ("part", "ref"):
-            out.folds.append(Fold(c.value if c.kind == "part" else "ref"))
+            out.folds.append(Fold(c.value) if c.kind == "part" else Fold("ref", them=c.value in ("them", "they")))
         elif c.kind == "prep":
             expecting = bool(out.folds) and out.folds[-1].place is None
         elif c.kind == "other" and expecting:
@@ -165,7 +171,7 @@ def _resolved_folds(clauses: list[Clause]) -> list[tuple[int, Fold]]:
     out: list[tuple[int, Fold]] = []
     for ci, cl in enumerate(clauses):
         for f in cl.folds:
-            f = Fold(f.pick, f.place, f.adverb)
+            f = Fold(f.pick, f.place, f.adverb, f.them)
             if f.pick == "ref":
                 if not out:
                     raise Refusal("'it' names no part here: say which part goes where")
@@ -173,7 +179,9 @@ def _resolved_folds(clauses: list[Clause]) -> list[tuple[int, Fold]]:
                 if last.place is None and last.adverb is None:
                     last.place, last.adverb = f.place, f.adverb
                     continue
-                f = Fold(last.pick, f.place, f.adverb)
+                # "them" after one part folded onto another: the two, now one stack (compose)
+                pair = f.them and isinstance(last.place, Part) and not last.pick.plural and not last.place.plural
+                f = Fold(last.pick, f.place, f.adverb, along=last.place if pair else None)
             out.append((ci, f))
     for i, (_, f) in enumerate(out):
         before = next((g for _, g in reversed(out[:i]) if g.place is not None or g.adverb), None)
@@ -218,18 +226,21 @@ def _ends(fold: Fold, garment: str) -> list[tuple[str, str]] | None:
 DEFAULT_PLACE = {"sleeve": "centre", "cuff": "centre"}
 
 
-def compose(clauses: list[Clause], garment: str, notes: list | None = None) -> list[tuple[int, str, str, bool]]:
-    """The (clause index, pick, place, companion) steps of the folds named, in the order said; a
-    plural pick is one step per part; companion: a step figure 2 adds to a fold of one side onto the
-    other (`_ends`, the waist before the leg). A default place chosen (DEFAULT_PLACE) is said in
-    `notes`. Raises PartError (a part the garment does not have) or Refusal."""
+def compose(clauses: list[Clause], garment: str, notes: list | None = None) -> list[tuple[int, str, str, bool, int]]:
+    """The (clause index, pick, place, companion, fold) steps of the folds named, in the order said; a
+    plural pick is one step per part (`unstack` then folds parts an earlier fold laid on each other
+    as one); companion: a step figure 2 adds to a fold of one side onto the other (`_ends`, the
+    waist before the leg); fold: the index of the fold said. A default place chosen (DEFAULT_PLACE) is
+    said in `notes`. Raises PartError (a part the garment does not have) or Refusal."""
     steps = []
-    for ci, f in _resolved_folds(clauses):
+    for k, (ci, f) in enumerate(_resolved_folds(clauses)):
         picks = grammar.resolve(f.pick, garment)
         ends = _ends(f, garment)
         if ends:
-            steps += [(ci, p, q, i == 0) for i, (p, q) in enumerate(ends)]
+            steps += [(ci, p, q, i == 0, k) for i, (p, q) in enumerate(ends)]
             continue
+        if f.along is not None:  # "them" after "the left leg onto the right leg": both legs
+            picks = list(dict.fromkeys(picks + grammar.resolve(f.along, garment, pick=picks[0])))
         one_to_many = isinstance(f.place, Part) and len(grammar.resolve(f.place, garment)) > 1
         no_mirror = f.place is None and f.adverb in ("up", "down") and not grammar.mirror(picks[0], garment, f.adverb)
         if len(picks) == 1 and (one_to_many or no_mirror):  # "the top down" of trousers: each side's waist
@@ -237,10 +248,10 @@ def compose(clauses: list[Clause], garment: str, notes: list | None = None) -> l
         if f.adverb == "together" and f.place is None:  # "fold the legs together": one onto the other
             if len(picks) != 2:
                 raise Refusal(f"'together' needs two parts, '{f.pick.text}' names {len(picks)}")
-            steps.append((ci, picks[0], picks[1], False))
+            steps.append((ci, picks[0], picks[1], False, k))
             continue
         if f.place is None and f.adverb is None and DEFAULT_PLACE.get(f.pick.noun) in keypoint_names(garment):
-            f = Fold(f.pick, None, "in")
+            f = Fold(f.pick, None, "in", along=f.along)
             if notes is not None:
                 said = " and ".join(f"the {language.canonical_part(p)}" for p in picks)
                 notes.append(f"folding {said} in to the centre")
@@ -248,19 +259,50 @@ def compose(clauses: list[Clause], garment: str, notes: list | None = None) -> l
             place = _place(f, pick, len(picks), i, garment)
             if place == pick:
                 raise Refusal(f"the {language.canonical_part(pick)} would go onto itself: nothing to fold")
-            steps.append((ci, pick, place, False))
-    if len(steps) > MAX_SUBTASKS:
-        raise Refusal(f"that is {len(steps)} folds; a plan has at most {MAX_SUBTASKS}")
+            steps.append((ci, pick, place, False, k))
     return steps
 
 
-def _with_task(clauses: list[Clause], steps: list[tuple[int, str, str, bool]], garment: str) -> str | None:
+def unstack(steps: list[tuple], garment: str, notes: list | None = None) -> list[tuple[str, str]]:
+    """The (pick, place) steps of compose's (clause, pick, place, companion, fold) steps, with the
+    parts of one fold that earlier folds have laid on each other folded as one stack, grasped at the
+    part beneath (layout.py: "the left leg onto the right leg, then the legs up to the waist" folds
+    the right leg up to the right waist, the trousers fold); each such stack said in `notes`. A step
+    whose fold is None (a fold in half a vague clause asks for) is never merged. Refusal for more
+    than MAX_SUBTASKS steps."""
+    state, out, i = layout.flat(garment), [], 0
+    while i < len(steps):
+        j = i + 1
+        while steps[i][4] is not None and j < len(steps) and steps[j][4] == steps[i][4]:
+            j += 1
+        group = steps[i:j]
+        beneath = set()
+        for stack in layout.stacks(state, [s[1] for s in group]):
+            beneath.add(stack[0])
+            if len(stack) > 1 and notes is not None:
+                names = [f"the {language.canonical_part(p)}" for p in stack[1:]]
+                above = " and ".join([", ".join(names[:-1]), names[-1]] if len(names) > 1 else names)
+                notes.append(f"{above} {'lie' if len(stack) > 2 else 'lies'} on the "
+                             f"{language.canonical_part(stack[0])}: one fold of the "
+                             f"{language.canonical_part(stack[0])} moves them together")
+        for s in group:
+            if s[1] in beneath:
+                beneath.discard(s[1])
+                out.append((s[1], s[2]))
+                state = layout.fold(state, s[1], s[2])
+        i = j
+    if len(out) > MAX_SUBTASKS:
+        raise Refusal(f"that is {len(out)} folds; a plan has at most {MAX_SUBTASKS}")
+    return out
+
+
+def _with_task(clauses: list[Clause], steps: list[tuple], garment: str) -> str | None:
     """The task whose plan is the steps named, with one more of its steps for each clause that names
     no fold ("..., and then fold them again"); None if no task fits. A companion step (figure 2's
     waist, `_ends`) is left out of the match: the task's own fold of the leg folds the same half."""
     wanted = []  # per clause: its steps, or None for a vague one
     for ci, cl in enumerate(clauses):
-        wanted.append(None if cl.vague else [(p, q) for c, p, q, extra in steps if c == ci and not extra])
+        wanted.append(None if cl.vague else [(p, q) for c, p, q, extra, _ in steps if c == ci and not extra])
     for name, t in TASKS.items():
         plan, i = [(s.pick, s.place) for s in t.steps], 0
         if t.garment != garment:
@@ -379,7 +421,7 @@ def _half_steps(sides: tuple, garment: str) -> list[tuple[str, str]]:
     """The steps of one fold in half from sides[0] to sides[1], as if said ("from left to right")."""
     fold = Fold(Part((frozenset({sides[0]}),), None, False, None, sides[0]),
                 Part((frozenset({sides[1]}),), None, False, None, sides[1]))
-    return [(p, q) for _, p, q, _ in compose([Clause("", [fold])], garment)]
+    return [(p, q) for _, p, q, _, _ in compose([Clause("", [fold])], garment)]
 
 
 def _across(sides: tuple) -> tuple:
@@ -459,29 +501,28 @@ def _describe(steps: Sequence[tuple[str, str]], note: str) -> str:
             f"and place.{note}")
 
 
-def _halves(clauses: list[Clause], steps: list[tuple[int, str, str, bool]], garment: str,
-            notes: list) -> list[tuple[str, str]] | None:
-    """The steps with each clause that names no part but a fold in half ("..., then in half again")
-    folded in half: across the fold in half before it, or the garment's default direction when
+def _halves(clauses: list[Clause], steps: list[tuple], garment: str, notes: list) -> list[tuple] | None:
+    """Compose's steps with each clause that names no part but a fold in half ("..., then in half
+    again") folded in half (steps of compose's form, fold None): across the fold in half before it, or the garment's default direction when
     there is none (DEFAULT_HALF); each choice said in `notes`. None if another vague clause (a
     triangle, thirds, "fold it up") is among them."""
     out, previous = [], None
     for ci, cl in enumerate(clauses):
         if not cl.vague:
-            out += [(p, q) for c, p, q, _ in steps if c == ci]
+            out += [s for s in steps if s[0] == ci]
             previous = next((s for f in reversed(cl.folds) if (s := _sides(f))), previous)
             if _has(cl.text, *_REPEAT):
                 if not (cl.folds and _sides(cl.folds[-1])):
                     raise Refusal(f"'{cl.text}': the same parts folded a second time would not move; "
                                   f"say the second fold")
                 previous = _across(previous)  # "in half from left to right twice": and once across
-                out += _half_steps(previous, garment)
+                out += [(ci, p, q, False, None) for p, q in _half_steps(previous, garment)]
                 notes.append(f"the second fold: from {previous[0]} to {previous[1]}")
             continue
         if not _has(cl.text, *SHAPES["half"], *_AGAIN) or _has(cl.text, *SHAPES["diagonal"], *SHAPES["thirds"]):
             return None
         previous = _across(previous) if previous else DEFAULT_HALF[garment]
-        out += _half_steps(previous, garment)
+        out += [(ci, p, q, False, None) for p, q in _half_steps(previous, garment)]
         notes.append(f"'{cl.text}': folding from {previous[0]} to {previous[1]}")
     return out
 
@@ -526,14 +567,15 @@ def plan_steps(command: str, scene_garment: str | None = None) -> tuple[str, str
         task = _with_task(clauses, steps, g) if any(c.vague for c in clauses) else None
         if task is not None:
             return _task_answer(task, [])
-        out = _halves(clauses, steps, g, notes)
-        if out is None:
+        halves = _halves(clauses, steps, g, notes)
+        if halves is None:
             vague = next(c.text for c in clauses if c.vague or _has(c.text, *_REPEAT))
             raise Refusal(f"'{vague}' does not say which fold: say which part goes where or which way, "
                           f"e.g. 'fold it in half from left to right'")
+        out = unstack(halves, g, notes)
         return g, _describe(out, note + "".join(f" Chosen: {n}." for n in notes)), out, notes
-    out = [(p, q) for _, p, q, _ in steps]
-    if any(extra for *_, extra in steps):
+    out = unstack(steps, g, notes)
+    if any(s[3] for s in steps):
         note += (f" {grammar.a_garment(g).capitalize()} {'have' if g == 'trousers' else 'has'} no point at the "
                  "middle of a side, so a fold of one side onto the other moves both ends of that side, "
                  "top first (figure 2: the waist, then the leg).")
