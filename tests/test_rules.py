@@ -71,6 +71,7 @@ def refusal(command: str) -> str:
     ("fold both right corners of the towel to the middle", [("top_right", "centre"), ("bottom_right", "centre")]),
     ("fold both knees of the trousers to the crotch", [("left_knee", "crotch"), ("right_knee", "crotch")]),
     ("bring both legs of the jeans up to the knees", [("left_leg", "left_knee"), ("right_leg", "right_knee")]),
+    ("fold the bottoms of the slacks up to the knees", [("left_leg", "left_knee"), ("right_leg", "right_knee")]),
     ("Fold the left edge and the right edge of the towel to the centre",
      [("left_middle", "centre"), ("right_middle", "centre")]),
     ("fold the legs of the pants together", [("left_leg", "right_leg")]),

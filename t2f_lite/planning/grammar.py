@@ -68,6 +68,7 @@ NOUNS_SAID = {  # word -> noun; plurals below
 PLURALS_SAID = {w + "s": n for w, n in NOUNS_SAID.items()
                 if w not in ("half", "crotch", "centre", "center", "inner", "middle", "neck", "chest")}
 PLURALS_SAID["halves"] = "side"
+PLURALS_SAID["bottoms"] = "hem"  # "fold the bottoms of the legs up": the hems
 QUANTIFIERS = {"both": 2, "two": 2, "three": 3, "four": 4, "all": 0, "each": 0, "every": 0}
 DETERMINERS = ("the", "its", "my", "this", "that", "these", "those", "your")
 INDEFINITE = ("a", "an", "one", "another")
