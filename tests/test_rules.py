@@ -72,6 +72,7 @@ def refusal(command: str) -> str:
     ("fold both knees of the trousers to the crotch", [("left_knee", "crotch"), ("right_knee", "crotch")]),
     ("bring both legs of the jeans up to the knees", [("left_leg", "left_knee"), ("right_leg", "right_knee")]),
     ("fold the bottoms of the slacks up to the knees", [("left_leg", "left_knee"), ("right_leg", "right_knee")]),
+    ("fold the bottom right corner of the cloth to the left", [("bottom_right", "bottom_left")]),  # straight across
     ("Fold the left edge and the right edge of the towel to the centre",
      [("left_middle", "centre"), ("right_middle", "centre")]),
     ("fold the legs of the pants together", [("left_leg", "right_leg")]),
@@ -114,28 +115,26 @@ def test_constructions(command, want):
      [("left_sleeve", "centre"), ("right_sleeve", "collar"), ("left_sleeve", "collar")], None),
     ("fold the left leg of the jeans onto the right leg, then fold the left leg up to the right waist",
      [("left_leg", "right_leg"), ("left_leg", "right_waist")], None),
+    # one step of a fold that lays the next part on its place already: that part is not folded again
+    ("fold the right corners of the napkin over to the left", [("top_right", "top_left")],
+     "the fold before already laid the bottom right corner on the bottom left corner"),
 ])
 def test_a_stack_folds_as_one(command, want, note):
     got = plan(command)
     assert [language.parse_instruction(s) for s in got] == want
-    said = [n for n in got.notes if " on the " in n and "moves them together" in n]
+    said = [n for n in got.notes if " on the " in n and ("moves them together" in n or "already laid" in n)]
     assert (said[0].startswith(note) if note else not said), got.notes
 
 
-def test_the_paper_model_of_a_fold_matches_the_simulator():
-    """The parts layout.py stacks after each task's first fold lie on each other (within STACK_M) in
-    the simulator after the expert's fold too, and every first fold stacks some."""
-    for t in TASKS.values():
-        cloth = make_garment(t.garment, 3, angle_deg=0.0, shift=(0.0, 0.0))
-        sub = t.steps[0]
-        pick_place(cloth, *oracle_action(cloth, sub))
-        state = layout.fold(layout.flat(t.garment), sub.pick, sub.place)
-        stacked = [g for g in layout.stacks(state, list(keypoint_names(t.garment))) if len(g) > 1]
-        assert stacked, t.name
-        for group in stacked:
-            for part in group[1:]:
-                gap = np.linalg.norm(keypoint_xy(cloth, part) - keypoint_xy(cloth, group[0]))
-                assert gap < layout.STACK_M, (t.name, part, group[0], gap)
+def test_the_planners_picture_folds_what_the_grasp_holds():
+    """layout.py: the trousers fold's first step lays the left half on the right; a leg folded up to
+    its knee takes its own hem only, so the other leg is still there to fold."""
+    after = layout.fold(layout.flat("trousers"), "left_leg", "right_leg")
+    assert layout.stacks(after, ["left_leg", "right_leg", "left_waist"]) == [["right_leg", "left_leg"], ["left_waist"]]
+    after = layout.fold(layout.flat("trousers"), "left_leg", "left_knee")
+    assert layout.lies_on(after, "left_leg", "left_knee") and not layout.lies_on(after, "right_leg", "right_knee")
+    assert steps("fold both cuffs of the slacks up to the knees") == [("left_leg", "left_knee"),
+                                                                      ("right_leg", "right_knee")]
 
 
 def test_the_papers_examples():

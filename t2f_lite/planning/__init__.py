@@ -5,7 +5,7 @@ Files:
     prompt.py   what a language model is told: scene, ICIL examples, the chain-of-thought answer format
     rules.py    the offline backend: rules compose a command's folds (count words, task names, stated
                 defaults) and answer in the prompt's format
-    layout.py   where the named parts lie as a plan folds them (a paper model): which parts a fold stacks
+    layout.py   where the named parts lie as a plan folds them (the simulator's fold): which parts it stacks
     grammar.py  the words of a folding command: parts, directions, connectives (shared with the ASR)
     llm.py      the backend for any OpenAI-compatible chat-completions server (llama.cpp, Ollama, vLLM)
 

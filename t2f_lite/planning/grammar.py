@@ -394,20 +394,36 @@ def _lookup(table: dict, sides: frozenset, plural: bool) -> list[str]:
     return list(dict.fromkeys(p for n, p in above if n == fewest))
 
 
+def _pick_side(table: dict, sides: frozenset, pick: str, garment: str) -> str | None:
+    """resolve's place said without a side of one axis: the point of `table` with the pick's side on
+    that axis added (left / right first, then top / bottom where the place names left or right),
+    if the garment has it and it is not the pick itself; else None."""
+    keys = {frozenset(s): p for s, p in table.items()}
+    own = sides_of(pick, garment)
+    for axis, needs_side in (({"left", "right"}, False), ({"top", "bottom"}, True)):
+        add = own & axis
+        if add and not sides & axis and (sides or not needs_side):
+            found = keys.get(sides | add)
+            if found and found != pick:
+                return found
+    return None
+
+
 def resolve(part: Part, garment: str, pick: str | None = None) -> list[str]:
     """The keypoints of `garment` a part phrase names, in order; PartError if it names none.
 
     pick: the part being moved, when `part` is where it goes: a place said without left or right
     takes the pick's side when the garment has one ("both legs up to the waist": each leg to the
-    waist on its side; "the cuff of the right leg up to the knee": the right knee)."""
+    waist on its side; "the cuff of the right leg up to the knee": the right knee), and a place said
+    with left or right but not top or bottom takes the pick's top or bottom ("the bottom right corner
+    to the left": the bottom left corner, straight across)."""
     name = language.canonical_garment(garment)
     table = COMPASS[garment] if part.noun is None else NOUNS[garment].get(part.noun)
     found: list[str] = []
     for sides in part.groups if table is not None else ():
-        h = sides_of(pick, garment) & {"left", "right"} if pick else frozenset()
-        with_h = {frozenset(s): p for s, p in table.items()}.get(sides | h)
-        if h and not sides & {"left", "right"} and with_h and with_h != pick:
-            found.append(with_h)
+        kept = _pick_side(table, sides, pick, garment) if pick else None
+        if kept:
+            found.append(kept)
             continue
         got = _lookup(table, sides, part.plural)
         if not got:

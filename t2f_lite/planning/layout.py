@@ -3,55 +3,60 @@
 
 A person who says "fold the left leg onto the right leg, then fold the legs up to the waist" means
 one second fold: the legs lie on each other, and grasping the one beneath lifts both (the trousers
-fold's second step, "the right leg to the right waist"). The rules see that with a paper model of
-the cloth: every named part starts where the flat garment has it (garments.keypoint_layout), and a
-fold of `pick` onto `place` reflects every part on the pick's side of their perpendicular bisector
-one layer up (metrics.fold_target's ideal fold; the simulator's pick_place folds about the same
-line). Parts closer than STACK_M are one stack; the part with the fewest layers above the table is
-the one beneath.
+fold's second step, "the right leg to the right waist"). The rules see that by running the
+simulator's own fold on a picture of the garment: the flat garment of its middle size
+(garments.SIZE_BOUNDS) at the table centre, unrotated, folded step by step by the expert's
+pick-and-place (tasks.oracle_action, cloth.pick_place), which folds the cloth on the pick's side of
+the fold line that is joined to the grasp (a leg folded up to its knee takes that leg's hem, not the
+other leg's). Parts closer than STACK_M lie on each other; the part lower on the table
+(cloth.height) is the one beneath. A state is a Cloth; each fold costs the simulator about 0.07 s.
 """
 from __future__ import annotations
 
+from functools import lru_cache
+
 import numpy as np
 
-from t2f_lite.sim.garments import keypoint_layout
-from t2f_lite.sim.metrics import fold_line, reflect
+from t2f_lite.data.tasks import SubTask, oracle_action
+from t2f_lite.sim.cloth import Cloth, copy_cloth, keypoint_xy, make_garment, pick_place
+from t2f_lite.sim.garments import SIZE_BOUNDS
 
-STACK_M = 0.03  # parts this close (metres, in the paper model) lie on each other
-
-
-def flat(garment: str) -> dict:
-    """The flat garment: {"xy": {part: (2,) array}, "layer": {part: 0}}."""
-    xy = {p: np.array(v, dtype=np.float64) for p, v in keypoint_layout(garment).items()}
-    return {"xy": xy, "layer": dict.fromkeys(xy, 0)}
+STACK_M = 0.03  # parts this close (metres) lie on each other
 
 
-def fold(state: dict, pick: str, place: str) -> dict:
-    """The state after the ideal fold of `pick` onto `place` (a new dict): the parts on the pick's side
-    of their bisector reflected across it, one layer up. A pick already on its place moves nothing."""
-    xy, layer = dict(state["xy"]), dict(state["layer"])
-    p, q = xy[pick], xy[place]
-    if np.linalg.norm(p - q) < STACK_M:
-        return {"xy": xy, "layer": layer}
-    c, d = fold_line(p, q)
-    normal = np.array([d[1], -d[0]])
-    side = np.sign((p - c) @ normal)
-    for name, v in state["xy"].items():
-        if (v - c) @ normal * side > 0:
-            xy[name] = reflect(v[None], c, d)[0]
-            layer[name] += 1
-    return {"xy": xy, "layer": layer}
+@lru_cache(maxsize=None)
+def _flat(garment: str) -> Cloth:
+    size = {k: (lo + hi) / 2 for k, (lo, hi) in SIZE_BOUNDS[garment].items()}
+    return make_garment(garment, 0, angle_deg=0.0, shift=(0.0, 0.0), size=size)
 
 
-def stacks(state: dict, parts: list[str]) -> list[list[str]]:
-    """`parts` grouped into stacks (parts within STACK_M of one another), in the order first said;
-    within a stack the part beneath (fewest layers) first."""
+def flat(garment: str) -> Cloth:
+    """The flat garment the planner pictures (a new Cloth: middle size, centred, unrotated)."""
+    return copy_cloth(_flat(garment))
+
+
+def fold(state: Cloth, pick: str, place: str) -> Cloth:
+    """The state after the expert's fold of `pick` onto `place` (a new Cloth; `state` is kept)."""
+    out = copy_cloth(state)
+    pick_place(out, *oracle_action(out, SubTask(pick, place)))
+    return out
+
+
+def lies_on(state: Cloth, part: str, place: str) -> bool:
+    """Whether `part` lies on `place` (within STACK_M): a fold of it there would move nothing."""
+    return bool(np.linalg.norm(keypoint_xy(state, part) - keypoint_xy(state, place)) < STACK_M)
+
+
+def stacks(state: Cloth, parts: list[str]) -> list[list[str]]:
+    """`parts` grouped into stacks (parts within STACK_M of the first of their stack), in the order
+    first said; within a stack the part beneath (lowest on the table) first."""
     groups: list[list[str]] = []
     for p in parts:
         for g in groups:
-            if np.linalg.norm(state["xy"][p] - state["xy"][g[0]]) < STACK_M:
+            if lies_on(state, p, g[0]):
                 g.append(p)
                 break
         else:
             groups.append([p])
-    return [sorted(g, key=lambda p: (state["layer"][p], g.index(p))) for g in groups]
+    height = state.height
+    return [sorted(g, key=lambda p: (float(height[state.keypoints[p]]), g.index(p))) for g in groups]

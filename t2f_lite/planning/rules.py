@@ -9,8 +9,8 @@ them like any model's answer.
   direction ("in half from left to right", "right over left", "in half from the top") is planned
   from what it says. Figure 2: a fold of one side onto the other on a garment with no point at the
   middle of that side (trousers) moves the side's two ends, the waist and then the leg (`_ends`).
-- Parts an earlier fold laid on each other are one stack (layout.py, a paper model of the folds): a
-  later fold of them all is one step at the part beneath ("the left leg onto the right leg, then the
+- Parts an earlier fold laid on each other are one stack (layout.py: the simulator's fold on a
+  picture of the garment): a later fold of them all is one step at the part beneath ("the left leg onto the right leg, then the
   legs up to the waist" is the trousers fold; "them" after "the left leg onto the right leg" is both
   legs), said in a note (`unstack`).
 - A command none of whose clauses names a part describes a whole fold (`read_whole`, `plan_whole`):
@@ -267,9 +267,11 @@ def unstack(steps: list[tuple], garment: str, notes: list | None = None) -> list
     """The (pick, place) steps of compose's (clause, pick, place, companion, fold) steps, with the
     parts of one fold that earlier folds have laid on each other folded as one stack, grasped at the
     part beneath (layout.py: "the left leg onto the right leg, then the legs up to the waist" folds
-    the right leg up to the right waist, the trousers fold); each such stack said in `notes`. A step
-    whose fold is None (a fold in half a vague clause asks for) is never merged. Refusal for more
-    than MAX_SUBTASKS steps."""
+    the right leg up to the right waist, the trousers fold), and a step of a fold whose part an
+    earlier step of the same fold already laid on its place dropped ("the right corners to the
+    left": the top right corner's fold takes the bottom right one along); each said in `notes`. A
+    step whose fold is None (a fold in half a vague clause asks for) is never merged, and figure 2's
+    companion step is kept. Refusal for more than MAX_SUBTASKS steps."""
     state, out, i = layout.flat(garment), [], 0
     while i < len(steps):
         j = i + 1
@@ -285,11 +287,18 @@ def unstack(steps: list[tuple], garment: str, notes: list | None = None) -> list
                 notes.append(f"{above} {'lie' if len(stack) > 2 else 'lies'} on the "
                              f"{language.canonical_part(stack[0])}: one fold of the "
                              f"{language.canonical_part(stack[0])} moves them together")
+        companions = any(s[3] for s in group)  # figure 2's fold keeps both its actions
         for s in group:
-            if s[1] in beneath:
-                beneath.discard(s[1])
-                out.append((s[1], s[2]))
-                state = layout.fold(state, s[1], s[2])
+            if s[1] not in beneath:
+                continue
+            beneath.discard(s[1])
+            if s is not group[0] and not companions and layout.lies_on(state, s[1], s[2]):
+                if notes is not None:  # "the right corners to the left": the first fold took both
+                    notes.append(f"the fold before already laid the {language.canonical_part(s[1])} on the "
+                                 f"{language.canonical_part(s[2])}")
+                continue
+            out.append((s[1], s[2]))
+            state = layout.fold(state, s[1], s[2])
         i = j
     if len(out) > MAX_SUBTASKS:
         raise Refusal(f"that is {len(out)} folds; a plan has at most {MAX_SUBTASKS}")

@@ -120,16 +120,8 @@ def keypoint_names(kind: str) -> tuple[str, ...]:
 
 @lru_cache(maxsize=None)
 def _keypoint_names(kind: str) -> tuple[str, ...]:      # cached: language.instruction asks every step
-    return tuple(keypoint_layout(kind))
-
-
-def keypoint_layout(kind: str) -> dict[str, tuple[float, float]]:
-    """Where the named keypoints of a flat garment of this kind lie, in metres in the garment's own
-    frame (x right, y up), at the middle of its SIZE_BOUNDS: the flat garment the planner pictures
-    (planning/layout.py)."""
-    check_kind(kind)
     mid = {k: (lo + hi) / 2 for k, (lo, hi) in SIZE_BOUNDS[kind].items()}
-    return {name: (float(x), float(y)) for name, (x, y) in _OUTLINES[kind](mid)[1].items()}
+    return tuple(_OUTLINES[kind](mid)[1])
 
 
 def _inside(points: np.ndarray, poly: np.ndarray) -> np.ndarray:
