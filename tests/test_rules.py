@@ -11,11 +11,11 @@ import numpy as np
 import pytest
 
 from t2f_lite.data import language
-from t2f_lite.data.tasks import TASKS, SubTask, Task, oracle_action, run_oracle
+from t2f_lite.data.tasks import TASKS, SubTask, Task, run_oracle
 from t2f_lite.experiments.planner_eval import final_state
 from t2f_lite.planning import grammar, layout
 from t2f_lite.planning.planner import PlanError, build_prompt, describe_scene, plan, rule_based, task_subtasks
-from t2f_lite.sim.cloth import keypoint_xy, make_garment, pick_place
+from t2f_lite.sim.cloth import keypoint_xy, make_garment
 from t2f_lite.sim.garments import GARMENT_KINDS, keypoint_names
 from t2f_lite.sim.metrics import SUCCESS_MPD_M, mpd
 

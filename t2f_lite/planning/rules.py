@@ -10,9 +10,10 @@ them like any model's answer.
   from what it says. Figure 2: a fold of one side onto the other on a garment with no point at the
   middle of that side (trousers) moves the side's two ends, the waist and then the leg (`_ends`).
 - Parts an earlier fold laid on each other are one stack (layout.py: the simulator's fold on a
-  picture of the garment): a later fold of them all is one step at the part beneath ("the left leg onto the right leg, then the
-  legs up to the waist" is the trousers fold; "them" after "the left leg onto the right leg" is both
-  legs), said in a note (`unstack`).
+  picture of the garment): a later fold of them all is one step at the part beneath ("the left leg
+  onto the right leg, then the legs up to the waist" is the trousers fold; "them" after "the left leg
+  onto the right leg" is both legs), and a part the same fold has already laid on its place is not
+  folded again ("the right corners to the left" is one fold); each said in a note (`unstack`).
 - A command none of whose clauses names a part describes a whole fold (`read_whole`, `plan_whole`):
   - count words decide how many folds: "a triangle", "diagonally", "in half", "once" are one;
     "twice", "quarters", "a small triangle", "again" (or a second clause) are two;
@@ -512,9 +513,9 @@ def _describe(steps: Sequence[tuple[str, str]], note: str) -> str:
 
 def _halves(clauses: list[Clause], steps: list[tuple], garment: str, notes: list) -> list[tuple] | None:
     """Compose's steps with each clause that names no part but a fold in half ("..., then in half
-    again") folded in half (steps of compose's form, fold None): across the fold in half before it, or the garment's default direction when
-    there is none (DEFAULT_HALF); each choice said in `notes`. None if another vague clause (a
-    triangle, thirds, "fold it up") is among them."""
+    again") folded in half, those steps in compose's form with fold None: across the fold in half
+    before it, or the garment's default direction when there is none (DEFAULT_HALF); each choice
+    said in `notes`. None if another vague clause (a triangle, thirds, "fold it up") is among them."""
     out, previous = [], None
     for ci, cl in enumerate(clauses):
         if not cl.vague:
