@@ -137,6 +137,20 @@ def test_the_planners_picture_folds_what_the_grasp_holds():
                                                                       ("right_leg", "right_knee")]
 
 
+def test_the_picture_is_folded_only_for_a_fold_of_several_parts(monkeypatch):
+    """layout.after runs the simulator only where unstack needs it: never for folds of one part each
+    (a spoken command plans many candidate transcripts), once for the first fold before a plural."""
+    calls = []
+    real = layout.fold
+    monkeypatch.setattr(layout, "fold", lambda state, pick, place: calls.append((pick, place)) or real(state, pick, place))
+    layout.after.cache_clear()
+    plan("fold the left sleeve of the tee to the centre, then fold the bottom up to the collar")
+    assert calls == []
+    plan("fold the left leg of the jeans onto the right leg, then fold the legs up to the waist")
+    assert calls == [("left_leg", "right_leg")]
+    layout.after.cache_clear()
+
+
 def test_the_papers_examples():
     # section I: "Fold the sleeve towards the inner of the T-Shirt" -> both sleeves in
     assert steps("Fold the sleeve towards the inner of the T-Shirt") == [("right_sleeve", "centre"),

@@ -9,7 +9,8 @@ simulator's own fold on a picture of the garment: the flat garment of its middle
 pick-and-place (tasks.oracle_action, cloth.pick_place), which folds the cloth on the pick's side of
 the fold line that is joined to the grasp (a leg folded up to its knee takes that leg's hem, not the
 other leg's). Parts closer than STACK_M lie on each other; the part lower on the table
-(cloth.height) is the one beneath. A state is a Cloth; each fold costs the simulator about 0.07 s.
+(cloth.height) is the one beneath. A state is a Cloth; each fold costs the simulator about 0.07 s,
+so the planner asks only when a fold names several parts after other folds (`after` caches).
 """
 from __future__ import annotations
 
@@ -40,6 +41,15 @@ def fold(state: Cloth, pick: str, place: str) -> Cloth:
     out = copy_cloth(state)
     pick_place(out, *oracle_action(out, SubTask(pick, place)))
     return out
+
+
+@lru_cache(maxsize=512)
+def after(garment: str, steps: tuple[tuple[str, str], ...]) -> Cloth:
+    """The pictured garment after the (pick, place) steps, each folded in turn (cached: a spoken
+    command's candidate transcripts share their plans' beginnings). Read it; do not change it."""
+    if not steps:
+        return _flat(garment)
+    return fold(after(garment, steps[:-1]), *steps[-1])
 
 
 def lies_on(state: Cloth, part: str, place: str) -> bool:
