@@ -10,7 +10,7 @@ pick-and-place (tasks.oracle_action, cloth.pick_place), which folds the cloth on
 the fold line that is joined to the grasp (a leg folded up to its knee takes that leg's hem, not the
 other leg's). Parts closer than STACK_M lie on each other; the part lower on the table
 (cloth.height) is the one beneath. A state is a Cloth; each fold costs the simulator about 0.07 s,
-so the planner asks only when a fold names several parts after other folds (`after` caches).
+so the planner asks only for a fold that names several parts (`after` caches by the steps so far).
 """
 from __future__ import annotations
 
