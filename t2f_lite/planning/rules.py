@@ -40,6 +40,7 @@ from __future__ import annotations
 
 import re
 from dataclasses import dataclass, field
+from itertools import groupby
 from typing import Sequence
 
 from t2f_lite.data import language
@@ -273,15 +274,11 @@ def unstack(steps: list[tuple], garment: str, notes: list | None = None) -> list
     left": the top right corner's fold takes the bottom right one along); each said in `notes`. A
     step whose fold is None (a fold in half a vague clause asks for) is never merged, and figure 2's
     companion step is kept. Refusal for more than MAX_SUBTASKS steps."""
-    out, i = [], 0
-    while i < len(steps):
-        j = i + 1
-        while steps[i][4] is not None and j < len(steps) and steps[j][4] == steps[i][4]:
-            j += 1
-        group = steps[i:j]
-        if len(group) == 1:  # one part: nothing to merge or drop (the simulator is not asked)
-            out.append(group[0][1:3])
-            i = j
+    out: list[tuple[str, str]] = []
+    for fold, group in groupby(steps, key=lambda s: s[4]):
+        group = list(group)
+        if fold is None or len(group) == 1:  # nothing to merge or drop: the simulator is not asked
+            out += [(s[1], s[2]) for s in group]
             continue
         beneath = set()
         for stack in layout.stacks(layout.after(garment, tuple(out)), [s[1] for s in group]):
@@ -294,18 +291,16 @@ def unstack(steps: list[tuple], garment: str, notes: list | None = None) -> list
                              f"{language.canonical_part(stack[0])} moves them together")
         companions = any(s[3] for s in group)  # figure 2's fold keeps both its actions
         folded = False
-        for s in group:
-            if s[1] not in beneath:
+        for _, pick, place, _, _ in group:
+            if pick not in beneath:
                 continue
-            beneath.discard(s[1])
-            if folded and not companions and layout.lies_on(layout.after(garment, tuple(out)), s[1], s[2]):
+            if folded and not companions and layout.lies_on(layout.after(garment, tuple(out)), pick, place):
                 if notes is not None:  # "the right corners to the left": the first fold took both
-                    notes.append(f"the fold before already laid the {language.canonical_part(s[1])} on the "
-                                 f"{language.canonical_part(s[2])}")
+                    notes.append(f"the fold before already laid the {language.canonical_part(pick)} on the "
+                                 f"{language.canonical_part(place)}")
                 continue
-            out.append((s[1], s[2]))
+            out.append((pick, place))
             folded = True
-        i = j
     if len(out) > MAX_SUBTASKS:
         raise Refusal(f"that is {len(out)} folds; a plan has at most {MAX_SUBTASKS}")
     return out
