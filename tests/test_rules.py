@@ -308,6 +308,74 @@ def test_count_words_tasks_and_directions(command, want):
     assert steps(command) == want
 
 
+@pytest.mark.parametrize("command, want", [
+    # garment words: "flannel", "serviette", "leggings", "khakis", one "pant leg"; "the square" but not "a square"
+    ("halve the flannel twice", task_steps("DSF")), ("fold the serviette diagonally twice", task_steps("DTF")),
+    ("fold my leggings", task_steps("TF")), ("put the left pant leg onto the right pant leg", [("left_leg", "right_leg")]),
+    ("fold the square into quarters", task_steps("DSF")),
+    # a list of parts with commas, a count after the sides, "the bottom of the legs"
+    ("bring the bottom right, bottom left and top left corners into the middle",
+     [("bottom_right", "centre"), ("bottom_left", "centre"), ("top_left", "centre")]),
+    ("fold the bottom two corners of the rag up to the middle", [("bottom_right", "centre"), ("bottom_left", "centre")]),
+    ("fold the bottom of the right leg up to the knee", [("right_leg", "right_knee")]),
+    # the adverb between the verb and its part, a purpose after "so"
+    ("tuck in both sleeves of the polo", [("right_sleeve", "centre"), ("left_sleeve", "centre")]),
+    ("fold over the right sleeve onto the left sleeve", [("right_sleeve", "left_sleeve")]),
+    ("lift up the bottom right corner and lay it on the top left corner", [("bottom_right", "top_left")]),
+    ("fold the corners of the rag in so that they touch", task_steps("FCIF")),
+    ("bring all four corners together so they meet at the centre", task_steps("FCIF")),
+    # two folds joined by "and" without a second verb; one place said for both
+    ("fold the top right corner to the bottom left corner and the top left corner to the bottom right one",
+     [("top_right", "bottom_left"), ("top_left", "bottom_right")]),
+    ("fold the left sleeve and then the right sleeve to the collar", [("left_sleeve", "collar"), ("right_sleeve", "collar")]),
+    # "the same" with the twin: its place mirrored when it lies on the first part's side
+    ("fold the right hem up to the right knee, then do the same with the left hem",
+     [("right_leg", "right_knee"), ("left_leg", "left_knee")]),
+    # a clause with no part: what was folded ("then up to the waist", "both"), or the garment ("it")
+    ("fold the right leg over the left one and then up to the waistband", [("right_leg", "left_leg"), ("left_leg", "left_waist")]),
+    ("lay the left leg on the right leg, then fold both up to the waist", [("left_leg", "right_leg"), ("right_leg", "right_waist")]),
+    ("fold the slacks in half lengthwise and then fold them up to the waist",
+     [("left_waist", "right_waist"), ("left_leg", "right_leg"), ("right_leg", "right_waist")]),
+    ("fold it up to the collar", [("bottom_middle", "collar")]),
+    # "leg over leg", "one leg onto the other": the trousers fold's first step
+    ("fold the joggers leg over leg and then bring the hems up to the waist", task_steps("TF")),
+    ("lay one leg over the other and then fold the jeans in half from the bottom", task_steps("TF")),
+    # a second fold in half of trousers folds the stacked legs once; "again" on a later fold is that fold
+    ("fold the khakis in half lengthways, then in half again",
+     [("left_waist", "right_waist"), ("left_leg", "right_leg"), ("right_leg", "right_waist")]),
+    ("fold the napkin in half from left to right, then in half again from bottom to top",
+     [("left_middle", "right_middle"), ("bottom_middle", "top_middle")]),
+    # a task by a shorter name; a size said as "times smaller" is not a count of folds
+    ("do the corners in fold on the napkin", task_steps("FCIF")), ("fold the rag like an envelope", task_steps("FCIF")),
+    ("make the rag four times smaller: fold it in half twice", task_steps("DSF")),
+    # "the other two corners", "the remaining ones": the parts of that noun not folded yet
+    ("fold the top right and bottom left corners to the centre, then fold the other two corners in",
+     [("top_right", "centre"), ("bottom_left", "centre"), ("top_left", "centre"), ("bottom_right", "centre")]),
+    ("fold the top left corner into the middle, then the rest of the corners",
+     [("top_left", "centre"), ("top_right", "centre"), ("bottom_right", "centre"), ("bottom_left", "centre")]),
+    ("fold the left corners of the rag into the middle, then the right ones",
+     [("top_left", "centre"), ("bottom_left", "centre"), ("top_right", "centre"), ("bottom_right", "centre")]),
+    # a sentence that only names the garment, beside steps that say how; "upwards"; "starting at"
+    ("Please fold the polo. Sleeves in, then the bottom up to the collar.", task_steps("TSF")),
+    ("fold the jersey upwards from the hem", [("bottom_middle", "collar")]),
+    ("fold the napkin in half starting at the right", [("right_middle", "left_middle")]),
+    ("fold the rag into a nice small square", task_steps("DSF")),
+])
+def test_more_ways_people_say_a_fold(command, want):
+    assert steps(command) == want
+
+
+def test_a_part_named_after_a_verb_and_prep_is_still_its_place():
+    """The rule for a clause with no part ("then up to the waist") needs a clause without a verb: a
+    misheard "fold on the lower" stays a refusal, not a fold of the garment's far side."""
+    assert "does not say where" in refusal("fold on the lower edge of the towel")
+
+
+def test_the_other_parts_must_be_left_to_fold():
+    assert "left to fold" in refusal("fold all the corners of the rag in, then the remaining corners")
+    assert "left to fold" in refusal("fold the top left corner of the rag in, then the other two corners")
+
+
 @pytest.mark.parametrize("command, notes", [
     ("fold the napkin in half", ["folding from left to right"]),
     ("fold the tee in half", ["folding from bottom to top"]),

@@ -6,14 +6,17 @@ or a comma before a verb; `clauses`). Each clause is read as a list of chunks (`
 
     verb     fold, bring, move, put, lay, tuck, ...
     garment  towel, T-shirt, pants, ... (language.GARMENT_WORDS and everyday words)
-    part     [quantifier] [the] SIDES [and [the] SIDES] NOUN[s] [of the SIDES NOUN], or sides alone,
-             or a phrasing of language.PARTS: "the left sleeve", "both top corners", "the right and
-             left sleeves", "the bottom", "the cuff of the right leg", "the corner at the top left"
+    part     [quantifier] [the] SIDES [and [the] SIDES] [quantifier] NOUN[s] [of the SIDES NOUN], or
+             sides alone, or a phrasing of language.PARTS: "the left sleeve", "both top corners", "the
+             right and left sleeves", "the top left, top right and bottom left corners", "the top two
+             corners", "the bottom", "the cuff of the right leg", "the bottom of the legs" (the
+             hems), "the corner at the top left"
     prep     to, onto, over, into, towards, on top of, ... (the next part is where the pick goes)
     adverb   in / inward (to the centre), up / down / over (to the part across the garment),
              together (the first of two parts onto the second)
     half     "in half", "halve";   shape: words that name a whole fold (twice, triangle, quarters)
-    ref      it, them;   other: "the other (leg)";   vague: "one leg", "corner to corner"
+    ref      it, them, "both" said alone ("fold both up");   other: "the other (leg)";
+    vague    "one leg", "corner to corner"
     alien    a garment there is none of (jacket);   action: something that is no fold (iron)
     unknown  a noun outside the grammar in a part's place ("the drawer"), so a refusal can name it
     word     any other word (kept, so that a command of nothing but such words is refused)
@@ -31,7 +34,7 @@ T-shirt fold; the left leg before the right).
 from __future__ import annotations
 
 import re
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from typing import NamedTuple, Sequence
 
 from t2f_lite.data import language
@@ -42,12 +45,13 @@ from t2f_lite.sim.garments import GARMENT_KINDS, keypoint_names
 
 GARMENTS = {  # garment kind -> the words for it (every language.GARMENT_WORDS phrasing is here)
     "towel": ("towel", "towels", "cloth", "square cloth", "washcloth", "rag", "napkin", "handkerchief",
-              "hanky", "dishcloth", "facecloth"),
+              "hanky", "dishcloth", "facecloth", "flannel", "serviette", "square"),
     "tshirt": ("tshirt", "tshirts", "shirt", "shirts", "tee", "tees", "tee shirt", "teeshirt", "jersey",
                "polo"),
-    "trousers": ("trousers", "trouser", "pants", "pair of trousers", "pair of pants", "jeans", "slacks",
-                 "chinos", "joggers", "sweatpants"),
+    "trousers": ("trousers", "trouser", "pants", "pant", "pair of trousers", "pair of pants", "jeans",
+                 "slacks", "chinos", "joggers", "sweatpants", "leggings", "khakis", "trackpants"),
 }
+DETERMINED = ("square",)  # garment words only after "the", "this", ...: "the square", not "into a square"
 OTHER_GARMENTS = ("jacket", "coat", "dress", "skirt", "sock", "socks", "sweater", "jumper", "hoodie",
                   "shorts", "scarf", "blanket", "sheet", "blouse", "hat", "glove", "gloves", "underwear",
                   "cardigan", "vest", "suit", "bag")
@@ -74,14 +78,16 @@ DETERMINERS = ("the", "its", "my", "this", "that", "these", "those", "your")
 INDEFINITE = ("a", "an", "one", "another")
 PREPS = ("on top of", "to", "onto", "on", "over", "into", "in", "towards", "toward", "at", "upon",
          "across")
-ADVERBS = {"in": "in", "inward": "in", "inwards": "in", "inside": "in", "up": "up", "down": "down",
-           "over": "over", "across": "over", "together": "together"}
+ADVERBS = {"in": "in", "inward": "in", "inwards": "in", "inside": "in", "up": "up", "upward": "up",
+           "upwards": "up", "down": "down", "downward": "down", "downwards": "down", "over": "over",
+           "across": "over", "together": "together"}
 SHAPE_WORDS = ("twice", "again", "once", "more", "times", "quarter", "quarters", "fourths", "thirds",
                "third", "triangle", "triangles", "diagonal", "diagonally", "double", "straight",
                "envelope")
 REFS = ("it", "them", "they")
 CONNECTIVES = ("and then", "and after that", "and afterwards", "and next", "and finally", "then",
                "after that", "afterwards", "next", "finally")
+PURPOSE = ("that", "they", "it", "the", "both", "all", "each", "every", "its", "their")  # "so ..."
 LEADING = ("first", "firstly", "please", "now")  # words a clause may start with, dropped
 
 # the points of each garment by the sides that name them, clockwise from the top left
@@ -153,16 +159,20 @@ _VERBS = set(VERBS) | {"halve"}
 def clauses(text: str) -> list[list[str]]:
     """The clauses of a command, in the order said: split at connectives, at . ; ! ?, and at "and"
     or a comma before a verb ("tuck the sleeves in and fold the bottom up"); any other comma joins
-    ("fold it in half, right over left"). Each clause's words, without a leading "first" or "please"."""
-    w, out, cur, i = words(text), [], [], 0
+    ("fold it in half, right over left"). Each clause's words, without a leading "first" or "please";
+    of a purpose said after "so" only where it says the parts go ("the corners so that they meet at
+    the centre": the corners at the centre)."""
+    w, out, cur, i, purpose = words(text), [], [], 0, False
     while i < len(w):
         n = _match(w, i, _CONNECTIVES)
         before_verb = w[i] in (",", "and") and i + 1 < len(w) and w[i + 1] in _VERBS
         if n or before_verb or w[i] in ".;!?":
             out.append(cur)
-            cur, i = [], i + max(n, 1)
+            cur, i, purpose = [], i + max(n, 1), False
             continue
-        if w[i] != ",":
+        purpose |= w[i] == "so" and cur != [] and i + 1 < len(w) and w[i + 1] in PURPOSE
+        purpose &= not _match(w, i, _PREPS)
+        if w[i] != "," and not purpose:
             cur.append(w[i])
         i += 1
     out.append(cur)
@@ -188,7 +198,9 @@ class Part:
     """A part phrase as said. groups: the sides of each conjunct ("the right and left sleeves": right,
     then left); noun: the noun (None: sides alone, "the bottom"); plural; count: the number a
     quantifier gives (0: "all", "each"; None: no quantifier); exact: the part a language.PARTS
-    phrasing of the same words names; garment: a garment word inside it ("the towel corners")."""
+    phrasing of the same words names; garment: a garment word inside it ("the towel corners"); rest:
+    said as "the other two corners", "the remaining corners": those not folded yet; pro: said with
+    "one" / "ones" for its noun ("the lower ones"), which the part said before it gives."""
 
     groups: tuple
     noun: str | None
@@ -197,6 +209,8 @@ class Part:
     text: str
     exact: str | None = None
     garment: str | None = None
+    rest: bool = False
+    pro: bool = False
 
 
 _GARMENT_PHRASES = {p: kind for kind, opts in GARMENTS.items() for p in _phrases(opts)}
@@ -210,20 +224,33 @@ KNOWN_WORDS = (set(VERBS) | set(SIDES) | set(NOUNS_SAID) | set(PLURALS_SAID) | s
                | set(DETERMINERS) | set(INDEFINITE) | set(ADVERBS) | set(SHAPE_WORDS) | set(REFS)
                | set(OTHER_GARMENTS) | set(ACTIONS) | set(LEADING) | {w for p in _GARMENT_PHRASES for w in p}
                | {w for p in _PREPS + _CONNECTIVES for w in p}
-               | {"of", "and", "from", "half", "halve", "halved", "other", "table"})
+               | {"of", "and", "from", "half", "halve", "halved", "other", "remaining", "rest", "table"})
 
 
-def _garment_at(w: Sequence[str], i: int) -> tuple[str | None, int]:
+def _garment_at(w: Sequence[str], i: int, determined: bool = False) -> tuple[str | None, int]:
+    """The garment kind a garment word at w[i:] names and its length; a DETERMINED word only when
+    `determined` (said after "the": "fold the square", not "fold it into a square")."""
     n = _match(w, i, _GARMENT_PHRASES)
-    return (_GARMENT_PHRASES[tuple(w[i:i + n])], n) if n else (None, 0)
+    if not n or (" ".join(w[i:i + n]) in DETERMINED and not determined):
+        return None, 0
+    return _GARMENT_PHRASES[tuple(w[i:i + n])], n
+
+
+_AXIS = {"left": {"left", "right"}, "right": {"left", "right"}, "top": {"top", "bottom"},
+         "bottom": {"top", "bottom"}}
 
 
 def _sides_at(w: Sequence[str], i: int) -> tuple[list[frozenset], int]:
-    """Side groups at w[i:]: "left", "top left", "right and left", "right and the left"."""
+    """Side groups at w[i:]: "left", "top left", "right and left", "right and the left"; a side on an
+    axis the group already has starts the next group ("top left, top right and bottom left": three)."""
     groups, cur = [], set()
     while i < len(w):
         if w[i] in SIDES:
-            cur.add(SIDES[w[i]])
+            side = SIDES[w[i]]
+            if _AXIS[side] & cur:
+                groups.append(frozenset(cur))
+                cur = set()
+            cur.add(side)
             i += 1
             continue
         j = i + 1 + (w[i + 1:i + 2] == ["the"])
@@ -242,8 +269,9 @@ def _noun_at(w: Sequence[str], k: int) -> tuple[str | None, bool]:
     return None, False
 
 
-def _part_at(w: Sequence[str], i: int) -> tuple[object, int]:
-    """A part phrase at w[i:] -> (a Part, "vague" for an indefinite one, or None; its end index)."""
+def _part_at(w: Sequence[str], i: int, conjoin: bool = True) -> tuple[object, int]:
+    """A part phrase at w[i:] -> (a Part, "vague" for an indefinite one, or None; its end index);
+    conjoin: "the left sleeve and the right sleeve" is one (plural) part."""
     j, count, definite, indefinite = i, None, False, False
     while j < len(w) and (w[j] in QUANTIFIERS or w[j] in DETERMINERS or w[j] in INDEFINITE
                           or (w[j] == "of" and count is not None)):
@@ -255,6 +283,8 @@ def _part_at(w: Sequence[str], i: int) -> tuple[object, int]:
     exact_n = _match(w, j, _EXACT)
     exact = Part((), None, False, None, " ".join(w[j:j + exact_n]), _EXACT.get(tuple(w[j:j + exact_n])))
     groups, k = _sides_at(w, j)
+    if groups and k < len(w) and w[k] in QUANTIFIERS and _noun_at(w, k + 1)[1]:  # "the top two corners"
+        count, k = QUANTIFIERS[w[k]], k + 1
     garment, n = _garment_at(w, k)
     if garment and (groups or _noun_at(w, k + n)[1]):  # "the left trouser leg", "the towel corners"
         k += n
@@ -262,6 +292,13 @@ def _part_at(w: Sequence[str], i: int) -> tuple[object, int]:
         garment = None
     noun, plural = _noun_at(w, k)
     k += noun is not None
+    pro = bool(groups) and not noun and k < len(w) and w[k] in ("one", "ones")  # "the lower ones"
+    if pro:
+        plural, k = w[k] == "ones", k + 1
+    if groups == [frozenset({"bottom"})] and not noun and w[k:k + 2] == ["of", "the"]:
+        of_groups, end = _sides_at(w, k + 2)
+        if _noun_at(w, end)[0] == "leg":  # "the bottom of the (left) legs": their hems
+            groups, (noun, plural), k = of_groups, ("hem", _noun_at(w, end)[1]), end + 1
     if noun and len(groups) <= 1 and w[k:k + 2] in (["at", "the"], ["on", "the"]):  # "the corner at the top left"
         after, end = _sides_at(w, k + 2)
         both = (groups[0] if groups else frozenset()) | (after[0] if len(after) == 1 else frozenset())
@@ -271,6 +308,8 @@ def _part_at(w: Sequence[str], i: int) -> tuple[object, int]:
         of_groups, end = _sides_at(w, k + 2)
         if of_groups and _noun_at(w, end)[0]:
             groups, k = of_groups, end + 1
+        elif noun in ("hem", "cuff") and _noun_at(w, end)[0] == "leg":  # "the hems of the legs"
+            k = end + 1
     if exact_n > k - j or (exact_n and not noun and not groups):
         return exact, j + exact_n
     if not noun and not groups:
@@ -280,8 +319,8 @@ def _part_at(w: Sequence[str], i: int) -> tuple[object, int]:
     if plural and not groups and noun == "side":
         groups = [frozenset({"left"}), frozenset({"right"})]  # a garment's sides: its left and right
     part = Part(tuple(groups) or (frozenset(),), noun, plural or count is not None or len(groups) > 1,
-                count, " ".join(w[j:k]), _EXACT.get(tuple(w[j:k])), garment)
-    if noun and w[k:k + 1] == ["and"]:  # "the left sleeve and the right sleeve"
+                count, " ".join(w[j:k]), _EXACT.get(tuple(w[j:k])), garment, pro=pro)
+    if conjoin and noun and w[k:k + 1] == ["and"]:  # "the left sleeve and the right sleeve"
         more, end = _part_at(w, k + 1)
         if isinstance(more, Part) and more.noun == noun and more.count is None and more.groups[0]:
             part = Part(part.groups + more.groups, noun, True, count, f"{part.text} and {more.text}",
@@ -312,18 +351,28 @@ def _chunk_at(w: Sequence[str], i: int, before: list) -> tuple[Chunk | None, int
         return Chunk("half", None, " ".join(w[i:i + 1 + (x == "in")])), 1 + (x == "in")
     if x == "in" and nxt in SHAPE_WORDS:  # "in thirds", "in quarters"
         return None, 1
+    rest = 2 if nxt in ("other", "remaining") else 4 if w[i + 1:i + 4] == ["rest", "of", "the"] else 0
+    if x == "the" and rest:  # "the other two corners", "the rest of the corners": those not folded yet
+        part, end = _part_at(w, i + rest)
+        if isinstance(part, Part) and part.plural and part.noun:
+            return Chunk("part", replace(part, rest=True, text=" ".join(w[i:end])), " ".join(w[i:end])), end - i
     if x == "the" and nxt == "other":
         n = 3 if i + 2 < len(w) and (w[i + 2] in NOUNS_SAID or w[i + 2] == "one") else 2
         return Chunk("other", None, " ".join(w[i:i + n])), n
-    garment, n = _garment_at(w, i + d)
+    garment, n = _garment_at(w, i + d, determined=bool(d))
     if garment and not _noun_at(w, i + d + n)[1]:
         return Chunk("garment", garment, " ".join(w[i:i + d + n])), d + n
     part, end = _part_at(w, i)
+    if isinstance(part, Part) and before and before[-1].kind == "prep" and _match(w, end, _PREPS):
+        part, end = _part_at(w, i, conjoin=False)  # "to the right corner and the left corner to ...": two folds
     if d and nxt == "top" and end == i + 2 and before and before[-1].kind == "verb" and (
             end == len(w) or w[end] not in _PLACE_AFTER_TOP or w[end:end + 2] == ["in", "half"]):
         return Chunk("garment", "tshirt", " ".join(w[i:end])), 2  # "fold the top": a shirt
     if part is not None:
         return Chunk("vague" if part == "vague" else "part", part, " ".join(w[i:end])), end - i
+    if x in ("both", "all") and (nxt in ADVERBS or nxt in ("of", "") or _match(w, i + 1, _PREPS)):
+        n = 3 if w[i + 1:i + 3] in (["of", "them"], ["of", "these"], ["of", "those"]) else 1
+        return Chunk("ref", "them", " ".join(w[i:i + n])), n  # "fold both up": what was folded, "them"
     n = _match(w, i, _PREPS)
     if x in ADVERBS and (not n or _match(w, i + 1, _PREPS) or not _starts_target(w, i + 1, x)):
         return Chunk("adverb", ADVERBS[x], x), 1  # "in" before a prep or nothing: "fold it in"
@@ -349,7 +398,7 @@ def _starts_target(w: Sequence[str], i: int, before: str) -> bool:
     unknown = j > i and w[j] not in KNOWN_WORDS
     if before == "in":
         return unknown or (isinstance(part, Part) and part.noun in ("centre", "middle"))
-    return part is not None or _garment_at(w, j)[0] is not None or unknown
+    return part is not None or _garment_at(w, j, determined=j > i)[0] is not None or unknown
 
 
 # --------------------------------------------------------------------------------------------------

@@ -29,7 +29,16 @@ them like any model's answer.
     "in thirds" is the T-shirt fold (its sides folded in, then up).
 - A clause that names no part among clauses that do ("..., and then fold them again") takes the
   next step of the one task whose plan starts with the steps named; else a fold in half ("then in
-  half again") folds across the fold in half before it, said in a note; otherwise it is refused.
+  half again") folds across the fold in half before it (or lengthwise / crosswise as said), and
+  "leg over leg" of trousers lays the left leg on the right, each said in a note; otherwise it is
+  refused. A clause with no verb and no pick ("then up to the waist") moves what the fold before it
+  moved, with the part it went onto; "it" with a place and nothing folded before ("fold it up to the
+  collar") is the garment's side across from that place.
+- A fold said with no place takes the place of the fold before it, mirrored for the twin of its
+  part when that place lies on the first part's side ("the left hem up to the left knee, then the
+  same with the right hem": the right knee), or else the place of the next fold when that one,
+  said without a verb, folds the same kind of part ("the upper corners and then the lower corners
+  to the centre").
 - Refused, with the reason and what is allowed ("CANNOT: <why>. I can do: ..."): only what cannot
   be folded: a part the garment does not have, a garment there is none of, an action that is no
   fold, a shape no fold makes ("a swan"), a diagonal fold of a T-shirt or trousers, thirds, more
@@ -39,7 +48,7 @@ them like any model's answer.
 from __future__ import annotations
 
 import re
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from itertools import groupby
 from typing import Sequence
 
@@ -63,7 +72,8 @@ class Refusal(ValueError):
 
 @dataclass
 class Fold:
-    """One fold as said: what moves (a Part, or "ref" for it / them), where to (a Part, "other" for
+    """One fold as said: what moves (a Part, "ref" for it / them, or "across" for the garment's side
+    across from the place, `_across_from`), where to (a Part, "other" for
     "the other one", or None), an adverb (in, up, down, over)."""
 
     pick: object
@@ -71,6 +81,7 @@ class Fold:
     adverb: str | None = None
     them: bool = False  # pick "ref" said as "them" / "they"
     along: object = None  # a Part moved with pick: what "them" adds after "the left leg onto the right leg"
+    like: object = None  # the Fold whose place this one took, unsaid ("then do the same with the right hem")
 
 
 @dataclass
@@ -80,6 +91,8 @@ class Clause:
     text: str
     folds: list = field(default_factory=list)
     vague: bool = False
+    verb: bool = False  # a verb said ("then the lower corners to the centre" has none)
+    asks: bool = True  # says how to fold, or more than the garment: "Could you fold the tee?" does not
 
 
 # --------------------------------------------------------------------------------------------------
@@ -88,13 +101,23 @@ class Clause:
 def parse_clause(words: Sequence[str]) -> Clause:
     """The folds a clause names: [verb] PART [of the GARMENT] [adverb] [prep PART], repeated
     ("the top edge down to the centre, the bottom edge up to the centre"); a part after a prep is where
-    the fold before it goes, any other part starts a new fold ("from left to right": left to right)."""
-    out, expecting, previous = Clause(" ".join(words)), False, None
+    the fold before it goes, any other part starts a new fold ("from left to right": left to right).
+    An adverb said between the verb (or the garment) and its part is the part's ("fold in the corners",
+    "fold over the left sleeve", "fold the shirt up from the hem")."""
+    out, expecting, previous, particle, verb = Clause(" ".join(words)), False, None, None, None
+    kinds: set[str] = set()
     for c in grammar.chunks(words):
         if c.kind == "part" and expecting:
             out.folds[-1].place, expecting = c.value, False
+        elif c.kind == "part" and previous == "prep" and not out.folds and not out.verb:  # "then up to the
+            out.folds.append(Fold("ref", c.value, particle, them=True))  # waist": what was folded goes there
         elif c.kind in ("part", "ref"):
             out.folds.append(Fold(c.value) if c.kind == "part" else Fold("ref", them=c.value in ("them", "they")))
+            out.folds[-1].adverb, particle = particle, None
+        elif c.kind in ("adverb", "prep") and previous in ("verb", "garment") and not out.folds \
+                and c.value in grammar.ADVERBS \
+                and not (c.value == "up" and verb in _UP_VERBS):  # "pick up the left sleeve" moves no part up
+            particle = grammar.ADVERBS[c.value]  # "tuck in the corners": "in" is the corners'
         elif c.kind == "prep":
             expecting = bool(out.folds) and out.folds[-1].place is None
         elif c.kind == "other" and expecting:
@@ -113,18 +136,25 @@ def parse_clause(words: Sequence[str]) -> Clause:
         elif c.kind in ("garment", "vague", "other"):
             expecting = False
         out.vague |= c.kind in ("verb", "half", "shape", "vague", "adverb", "garment")
+        out.verb |= c.kind == "verb"
+        verb = c.value if c.kind == "verb" else verb
+        kinds.add(c.kind)
         previous = c.kind
     out.folds = [f for f in out.folds if f.pick != "ref" or f.place is not None or f.adverb]
     said = " ".join(words)
     for f in out.folds:  # "in half from the top", "fold it from the left": that side onto the other
         side = _side(f.pick)
         if side and f.place is None and f.adverb is None and re.search(
-                rf"\bfrom (?:the )?{f.pick.text.removeprefix('the ')}\b(?! (?:to|onto|over|into)\b)", said):
+                rf"\b(?:from|(?:starting|beginning) (?:at|from|with)) (?:the )?{f.pick.text.removeprefix('the ')}\b"
+                rf"(?! (?:to|onto|over|into)\b)", said):
             f.place = Part((frozenset({_ACROSS[side]}),), None, False, None, _ACROSS[side])
     out.vague = out.vague and not out.folds
+    out.asks = (bool(out.folds) or "garment" not in kinds or not kinds <= {"verb", "garment", "ref", "word"}
+                or _has(out.text, *(p for pats in SHAPES.values() for p in pats), *_TWO, *_AGAIN, *_LEG_ON_LEG))
     return out
 
 
+_UP_VERBS = ("pick", "lift", "take", "grab", "get", "grasp")  # "pick up": a verb, not a fold up
 _ACROSS = {"left": "right", "right": "left", "top": "bottom", "bottom": "top"}
 
 
@@ -171,10 +201,14 @@ def _resolved_folds(clauses: list[Clause]) -> list[tuple[int, Fold]]:
     the left sleeve and put it on the centre" is one fold; "then the right sleeve" goes where the fold
     before it went; "..., then bring it to the collar" moves what the fold before it moved."""
     out: list[tuple[int, Fold]] = []
+    said_verb = [cl.verb for cl in clauses]
     for ci, cl in enumerate(clauses):
         for f in cl.folds:
             f = Fold(f.pick, f.place, f.adverb, f.them)
             if f.pick == "ref":
+                if not out and isinstance(f.place, Part):  # "fold it up to the waist": the garment's far side
+                    out.append((ci, Fold("across", f.place, f.adverb)))
+                    continue
                 if not out:
                     raise Refusal("'it' names no part here: say which part goes where")
                 last = out[-1][1]
@@ -188,7 +222,11 @@ def _resolved_folds(clauses: list[Clause]) -> list[tuple[int, Fold]]:
     for i, (_, f) in enumerate(out):
         before = next((g for _, g in reversed(out[:i]) if g.place is not None or g.adverb), None)
         if f.place is None and f.adverb is None and before is not None:
-            f.place, f.adverb = before.place, before.adverb
+            f.place, f.adverb, f.like = before.place, before.adverb, before
+    for (_, f), (cj, g) in zip(out[::-1][1:], out[::-1]):  # "the upper corners and then the lower
+        if f.place is None and f.adverb is None and not said_verb[cj] and isinstance(f.pick, Part) \
+                and isinstance(g.pick, Part) and f.pick.noun is not None and f.pick.noun == g.pick.noun:
+            f.place, f.adverb = g.place, g.adverb  # corners to the centre": both go there
     return out
 
 
@@ -224,6 +262,63 @@ def _ends(fold: Fold, garment: str) -> list[tuple[str, str]] | None:
     return [(compass[(e, a)], compass[(e, b)]) for e in ("top", "bottom")]
 
 
+def _rest(part: Part, garment: str, folded: list[str]) -> list[str]:
+    """The parts a "the other two corners" / "the remaining corners" phrase names: those of its noun
+    not folded yet (Part.rest); Refusal when none is left or their number is not the one said."""
+    left = [p for p in grammar.resolve(replace(part, count=None), garment) if p not in folded]
+    if not left or (part.count and part.count != len(left)):
+        raise Refusal(f"'{part.text}': {len(left) or 'none'} of them {'is' if len(left) == 1 else 'are'} "
+                      f"left to fold ({', '.join(language.canonical_part(p) for p in left) or 'all are folded'})")
+    return left
+
+
+def _nouns_said(clauses: list[Clause]) -> None:
+    """A part said with "one" / "ones" for its noun (Part.pro) takes the noun of the part it stands
+    beside: a pick the noun of the pick before it ("the upper corners in, then the lower ones"), a
+    place the noun of its own pick ("the left leg over the right one")."""
+    noun = None
+    for cl in clauses:
+        for f in cl.folds:
+            for attr in ("pick", "place"):
+                part = getattr(f, attr)
+                if isinstance(part, Part) and part.pro and part.noun is None and noun:
+                    setattr(f, attr, replace(part, noun=noun))
+                elif isinstance(part, Part) and part.noun and attr == "pick":
+                    noun = part.noun
+
+
+def _across_from(place: Part, garment: str) -> Part:
+    """What "it" moves when it names the garment and a place is said ("fold it up to the waist"): the
+    side of the garment across from the place (the bottom: both legs of trousers); Refusal when the
+    place has no side (the centre)."""
+    sides = grammar.sides_of(grammar.resolve(place, garment)[0], garment)
+    if not sides:
+        raise Refusal(f"'it' names no part here: say which part goes to the {_bare_text(place)}")
+    across = frozenset(_ACROSS[s] for s in sides)
+    return Part((across,), None, False, None, " ".join(sorted(across)))
+
+
+def _bare_text(part: Part) -> str:
+    return part.text.removeprefix("the ")
+
+
+def _mirrored(fold: Fold, pick: str, garment: str) -> str | None:
+    """The place of a fold that took the place of an earlier one (Fold.like) for the twin of its pick,
+    when that place lies on the earlier pick's side: its twin ("the left hem up to the left knee,
+    then the same with the right hem": the right knee); None otherwise."""
+    like = fold.like
+    if like is None or not isinstance(like.pick, Part) or not isinstance(like.place, Part):
+        return None
+    picks = grammar.resolve(like.pick, garment)
+    if len(picks) != 1 or grammar.twin(picks[0], garment) != pick:
+        return None
+    places = grammar.resolve(like.place, garment, pick=picks[0])
+    if len(places) != 1:
+        return None
+    side = grammar.sides_of(picks[0], garment) & {"left", "right"}
+    return grammar.twin(places[0], garment) if side and side <= grammar.sides_of(places[0], garment) else None
+
+
 # a part folded with no place said, where only one place makes sense: a sleeve folds in
 DEFAULT_PLACE = {"sleeve": "centre", "cuff": "centre"}
 
@@ -236,7 +331,9 @@ def compose(clauses: list[Clause], garment: str, notes: list | None = None) -> l
     said in `notes`. Raises PartError (a part the garment does not have) or Refusal."""
     steps = []
     for k, (ci, f) in enumerate(_resolved_folds(clauses)):
-        picks = grammar.resolve(f.pick, garment)
+        if f.pick == "across":
+            f = Fold(_across_from(f.place, garment), f.place, f.adverb)
+        picks = _rest(f.pick, garment, [s[1] for s in steps]) if f.pick.rest else grammar.resolve(f.pick, garment)
         ends = _ends(f, garment)
         if ends:
             steps += [(ci, p, q, i == 0, k) for i, (p, q) in enumerate(ends)]
@@ -258,7 +355,7 @@ def compose(clauses: list[Clause], garment: str, notes: list | None = None) -> l
                 said = " and ".join(f"the {language.canonical_part(p)}" for p in picks)
                 notes.append(f"folding {said} in to the centre")
         for i, pick in enumerate(picks):
-            place = _place(f, pick, len(picks), i, garment)
+            place = _mirrored(f, pick, garment) or _place(f, pick, len(picks), i, garment)
             if place == pick:
                 raise Refusal(f"the {language.canonical_part(pick)} would go onto itself: nothing to fold")
             steps.append((ci, pick, place, False, k))
@@ -334,10 +431,14 @@ def _with_task(clauses: list[Clause], steps: list[tuple], garment: str) -> str |
 # count words: how many folds a clause asks for ("a triangle", "in half", "once": one)
 _TWO = (r"\btwice\b", r"\b(?:two|2) times\b", r"\bquarters?\b", r"\bfourths?\b", r"\bin four\b",
         r"\bsmall(?:er)?\b", r"\btiny\b", r"\bdouble\b", r"\btwo (?:\w+ )?folds\b",
-        r"\binto (?:a )?(?:\w+ )?square\b")  # a square folded into a square: in half twice
+        r"\binto (?:a )?(?:\w+ ){0,2}square\b")  # a square folded into a square: in half twice
 _AGAIN = (r"\bagain\b", r"\bonce more\b", r"\bone more time\b")
-_REPEAT = (r"\btwice\b", r"\b(?:two|2) times\b", *_AGAIN)  # on a fold that names its parts: once more
-_MANY = (r"\b(?:three|four|five|six|3|4|5|6) times\b", r"\bthrice\b", r"\beighths?\b")
+_TIMES = (r"\btwice\b", r"\b(?:two|2) times\b")
+_REPEAT = (*_TIMES, *_AGAIN)  # on a fold that names its parts: once more
+_MANY = (r"\b(?:three|four|five|six|3|4|5|6) times\b(?! (?:smaller|less|as)\b)", r"\bthrice\b", r"\beighths?\b")
+# one leg onto the other, said without naming either: the trousers fold's first step
+_LEG_ON_LEG = (r"\bleg (?:over|onto|on to|on top of|to|on) (?:the other )?leg\b",
+               r"\bone (?:\w+ )?leg (?:over|onto|on to|on top of|to|on|across) (?:the )?other\b")
 _ONE = (r"\bonce\b", r"\bsingle\b", r"\bone time\b", r"\bjust one\b", r"\bone fold\b")
 _SIZES = ("small", "smaller", "tiny", "little", "big", "bigger", "large", "larger", "neat", "nice",
           "simple", "perfect", "long", "narrow", "flat")
@@ -350,7 +451,7 @@ SHAPES = {
     "diagonal": (r"\btriangles?\b", r"\bdiagonal", r"\bcorner to (?:the )?(?:opposite )?corner\b",
                  r"\bopposite corners?\b"),
     "corners": (r"\bcorners?\b.*\b(?:centre|center|middle|inward|inwards|inside|in|envelope)\b",
-                r"\b(?:centre|center|middle)\b.*\bcorners\b"),
+                r"\b(?:centre|center|middle)\b.*\bcorners\b", r"\benvelope\b"),
     "thirds": (r"\bthirds?\b", r"\btri ?fold\b", r"\bin(?:to)? three\b"),
     "half": (r"\bhal(?:f|ve|ves|ved)\b", r"\bin two\b", r"\bquarters?\b", r"\bfourths?\b", r"\bin four\b",
              r"\brectangle\b", r"\bsquare\b", r"\bstraight\b", *_ALONG, *_ACROSS_WORDS),
@@ -382,6 +483,10 @@ def _has(text: str, *patterns: str) -> bool:
     return any(re.search(p, text) for p in patterns)
 
 
+# shorter names people give a task's fold ("the four corners fold", "an envelope fold")
+TITLES_SAID = {"FCIF": ("four corners", "four corner", "corners in", "corners inward", "envelope")}
+
+
 def named_task(command: str) -> str | None:
     """The task a command calls by its name ("do the T-shirt fold", "a double triangle fold"; a
     garment word of grammar.GARMENTS stands for the garment in a title)."""
@@ -389,6 +494,7 @@ def named_task(command: str) -> str | None:
     for name, task in TASKS.items():
         head = " ".join(grammar.words(task.title)).removesuffix(" fold")
         heads = grammar.GARMENTS[task.garment] if head in grammar.GARMENTS[task.garment] else (head,)
+        heads = (*heads, *TITLES_SAID.get(name, ()))
         if _has(t, *(rf"\b{re.escape(' '.join(grammar.words(h)))} folds?\b" for h in heads)):
             return name
     return None
@@ -427,11 +533,12 @@ def read_whole(command: str) -> Whole:
     return Whole(named_task(command), shape, sum(counts) if said_count else None, sides)
 
 
-def _half_steps(sides: tuple, garment: str) -> list[tuple[str, str]]:
-    """The steps of one fold in half from sides[0] to sides[1], as if said ("from left to right")."""
+def _half_steps(sides: tuple, garment: str) -> list[tuple[str, str, bool]]:
+    """The (pick, place, companion) steps of one fold in half from sides[0] to sides[1], as if said
+    ("from left to right")."""
     fold = Fold(Part((frozenset({sides[0]}),), None, False, None, sides[0]),
                 Part((frozenset({sides[1]}),), None, False, None, sides[1]))
-    return [(p, q) for _, p, q, _, _ in compose([Clause("", [fold])], garment)]
+    return [(p, q, c) for _, p, q, c, _ in compose([Clause("", [fold])], garment)]
 
 
 def _across(sides: tuple) -> tuple:
@@ -490,14 +597,13 @@ def plan_whole(w: Whole, garment: str | None) -> tuple[str, str, list[tuple[str,
         return _task_answer(HALF_TWICE[garment], notes)
     first = w.sides or DEFAULT_HALF[garment]
     lead = "lengthwise, " if w.sides == LENGTHWISE else "crosswise, " if w.sides else ""
-    steps = _half_steps(first, garment)
-    notes.append(f"folding {lead}from {first[0]} to {first[1]}")
-    if (w.count or 1) >= 2:
-        second = _across(first)
-        steps += _half_steps(second, garment)
-        notes.append(f"then folding from {second[0]} to {second[1]}")
-    reasoning = (f"The command asks for {'two folds' if len(notes) > 1 else 'one fold'} in half and "
-                 f"leaves the direction open: {'; '.join(notes)}. " + _describe(steps, ""))
+    folds = [first] + ([_across(first)] if (w.count or 1) >= 2 else [])
+    notes += [f"folding {lead}from {first[0]} to {first[1]}"] + [f"then folding from {a} to {b}" for a, b in folds[1:]]
+    said = "; ".join(notes)
+    steps = unstack([(0, p, q, c, k) for k, sides in enumerate(folds) for p, q, c in _half_steps(sides, garment)],
+                    garment, notes)  # the second fold in half of trousers: the legs, now one stack
+    reasoning = (f"The command asks for {'two folds' if len(folds) > 1 else 'one fold'} in half and "
+                 f"leaves the direction open: {said}. " + _describe(steps, ""))
     return garment, reasoning, steps, notes
 
 
@@ -520,19 +626,27 @@ def _halves(clauses: list[Clause], steps: list[tuple], garment: str, notes: list
     for ci, cl in enumerate(clauses):
         if not cl.vague:
             out += [s for s in steps if s[0] == ci]
-            previous = next((s for f in reversed(cl.folds) if (s := _sides(f))), previous)
-            if _has(cl.text, *_REPEAT):
+            again = previous is not None and not _has(cl.text, *_TIMES)  # "then in half again left to
+            previous = next((s for f in reversed(cl.folds) if (s := _sides(f))), previous)  # right": once
+            if _has(cl.text, *_REPEAT) and not again:
                 if not (cl.folds and _sides(cl.folds[-1])):
                     raise Refusal(f"'{cl.text}': the same parts folded a second time would not move; "
                                   f"say the second fold")
                 previous = _across(previous)  # "in half from left to right twice": and once across
-                out += [(ci, p, q, False, None) for p, q in _half_steps(previous, garment)]
+                out += [(ci, p, q, c, ("again", ci)) for p, q, c in _half_steps(previous, garment)]
                 notes.append(f"the second fold: from {previous[0]} to {previous[1]}")
+            continue
+        if garment == "trousers" and _has(cl.text, *_LEG_ON_LEG):  # "leg over leg": the trousers fold's first
+            p, q = TASKS["TF"].steps[0].pick, TASKS["TF"].steps[0].place
+            out.append((ci, p, q, False, ("vague", ci)))
+            notes.append(f"'{cl.text}': folding the {language.canonical_part(p)} onto the {language.canonical_part(q)}")
+            previous = LENGTHWISE
             continue
         if not _has(cl.text, *SHAPES["half"], *_AGAIN) or _has(cl.text, *SHAPES["diagonal"], *SHAPES["thirds"]):
             return None
-        previous = _across(previous) if previous else DEFAULT_HALF[garment]
-        out += [(ci, p, q, False, None) for p, q in _half_steps(previous, garment)]
+        said = LENGTHWISE if _has(cl.text, *_ALONG) else CROSSWISE if _has(cl.text, *_ACROSS_WORDS) else None
+        previous = said or (_across(previous) if previous else DEFAULT_HALF[garment])
+        out += [(ci, p, q, c, ("vague", ci)) for p, q, c in _half_steps(previous, garment)]
         notes.append(f"'{cl.text}': folding from {previous[0]} to {previous[1]}")
     return out
 
@@ -551,10 +665,15 @@ def plan_steps(command: str, scene_garment: str | None = None) -> tuple[str, str
     named = grammar.garments_named(command)
     garment = named.pop() if named else scene_garment
     _refs_to_garment(clauses)
+    if any(c.folds for c in clauses):  # "Could you fold the tee? Sleeves in first, ...": the steps say how
+        clauses = [c for c in clauses if c.asks or not c.vague]
+    _nouns_said(clauses)
     if not any(c.folds for c in clauses):
         if not any(c.vague for c in clauses):
             raise Refusal("the command does not ask for a fold")
         return plan_whole(read_whole(command), garment)
+    if named_task(command) and not any(f.place is not None or f.adverb for c in clauses for f in c.folds):
+        return plan_whole(read_whole(command), garment)  # "do the four corners fold": a task by its name
     note, candidates, notes = "", [garment] if garment else list(GARMENT_KINDS), []
     errors: list[PartError] = []
     for g in candidates:
