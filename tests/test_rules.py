@@ -46,11 +46,11 @@ def refusal(command: str) -> str:
     ("fold the left sleeve of the shirt across to the right sleeve", [("left_sleeve", "right_sleeve")]),
     ("lay the right sleeve of the tee across its chest", [("right_sleeve", "centre")]),     # the chest: the centre
     # directions
-    ("fold the cloth in half top to bottom", [("top_middle", "bottom_middle")]),
-    ("fold the towel left to right", [("left_middle", "right_middle")]),
-    ("Fold the towel in half from the top down", [("top_middle", "bottom_middle")]),
-    ("fold the right side of the towel onto the left side", [("right_middle", "left_middle")]),
-    ("fold the top half of the towel down over the bottom half", [("top_middle", "bottom_middle")]),
+    ("fold the cloth in half top to bottom", [("top_left", "bottom_left")]),
+    ("fold the towel left to right", [("top_left", "top_right")]),
+    ("Fold the towel in half from the top down", [("top_left", "bottom_left")]),
+    ("fold the right side of the towel onto the left side", [("top_right", "top_left")]),
+    ("fold the top half of the towel down over the bottom half", [("top_left", "bottom_left")]),
     ("bring the bottom half of the shirt up to the top", [("bottom_middle", "collar")]),
     ("fold the upper edge of the towel down to the centre", [("top_middle", "centre")]),
     ("fold the tee shirt in half from right to left", [("right_sleeve", "left_sleeve")]),
@@ -86,12 +86,12 @@ def refusal(command: str) -> str:
     ("first the left corner at the top to the centre, then the right top corner",
      [("top_left", "centre"), ("top_right", "centre")]),
     ("fold the towel from right to left and then from bottom to top",
-     [("right_middle", "left_middle"), ("bottom_middle", "top_middle")]),
+     [("top_right", "top_left"), ("bottom_left", "top_left")]),
     ("fold the left sleeve to the centre and the right sleeve to the centre",
      [("left_sleeve", "centre"), ("right_sleeve", "centre")]),
     ("pick up the left sleeve of the shirt and put it on the centre", [("left_sleeve", "centre")]),
     ("fold the towel in quarters by folding it in half from top to bottom and then from left to right",
-     [("top_middle", "bottom_middle"), ("left_middle", "right_middle")]),
+     [("top_left", "bottom_left"), ("bottom_left", "bottom_right")]),
     ("fold the left sleeve in then the right one", [("left_sleeve", "centre"), ("right_sleeve", "centre")]),
 ])
 def test_constructions(command, want):
@@ -117,12 +117,13 @@ def test_constructions(command, want):
      [("left_leg", "right_leg"), ("left_leg", "right_waist")], None),
     # one step of a fold that lays the next part on its place already: that part is not folded again
     ("fold the right corners of the napkin over to the left", [("top_right", "top_left")],
-     "the fold before already laid the bottom right corner on the bottom left corner"),
+     "folding the top right corner onto the top left corner already lays the bottom right corner on the bottom "
+     "left corner"),
 ])
 def test_a_stack_folds_as_one(command, want, note):
     got = plan(command)
     assert [language.parse_instruction(s) for s in got] == want
-    said = [n for n in got.notes if " on the " in n and ("moves them together" in n or "already laid" in n)]
+    said = [n for n in got.notes if " on the " in n and ("moves them together" in n or "already lays" in n)]
     assert (said[0].startswith(note) if note else not said), got.notes
 
 
@@ -267,7 +268,7 @@ def test_clauses_split_at_connectives_not_inside_parts():
 # --- whole folds: commands that name no part --------------------------------------------------------
 
 DIAGONAL = [("top_left", "bottom_right")]
-HALF = {"towel": [("left_middle", "right_middle")], "tshirt": [("bottom_middle", "collar")],
+HALF = {"towel": [("top_left", "top_right")], "tshirt": [("bottom_middle", "collar")],
         "trousers": [("left_waist", "right_waist"), ("left_leg", "right_leg")]}
 
 
@@ -289,17 +290,17 @@ def task_steps(task: str) -> list[tuple[str, str]]:
     ("fold the dishcloth into fourths", task_steps("DSF")), ("fold the napkin in half, then again", task_steps("DSF")),
     ("fold the sweatpants in half twice", task_steps("TF")), ("fold the chinos into quarters", task_steps("TF")),
     ("fold the polo in half twice", [("bottom_middle", "collar"), ("left_sleeve", "right_sleeve")]),
-    ("fold the napkin in half from right to left twice", [("right_middle", "left_middle"), ("bottom_middle", "top_middle")]),
+    ("fold the napkin in half from right to left twice", [("top_right", "top_left"), ("bottom_left", "top_left")]),
     # a task by its name, or a phrasing only that task fits
     ("please do the shirt fold", task_steps("TSF")), ("the jeans fold please", task_steps("TF")),
     ("do a double triangle fold on the rag", task_steps("DTF")), ("fold the jersey", task_steps("TSF")),
     ("fold my sweatpants", task_steps("TF")), ("fold the polo in thirds", task_steps("TSF")),
     # directions said in other ways, and lengthwise / crosswise
-    ("fold the hanky in half from the right", [("right_middle", "left_middle")]),
+    ("fold the hanky in half from the right", [("top_right", "top_left")]),
     ("fold the chinos in half from the right", [("right_waist", "left_waist"), ("right_leg", "left_leg")]),
     ("fold the joggers in half crossways", [("right_leg", "right_waist"), ("left_leg", "left_waist")]),
     ("fold the chinos lengthways", HALF["trousers"]),
-    ("fold the hanky in half horizontally", [("bottom_middle", "top_middle")]),
+    ("fold the hanky in half horizontally", [("bottom_left", "top_left")]),
     ("fold the jersey in half vertically", [("left_sleeve", "right_sleeve")]),
     # "fold it up" after parts is the garment's fold
     ("tuck the jersey's sleeves in and then fold it up", task_steps("TSF")),
@@ -344,7 +345,7 @@ def test_count_words_tasks_and_directions(command, want):
     ("fold the khakis in half lengthways, then in half again",
      [("left_waist", "right_waist"), ("left_leg", "right_leg"), ("right_leg", "right_waist")]),
     ("fold the napkin in half from left to right, then in half again from bottom to top",
-     [("left_middle", "right_middle"), ("bottom_middle", "top_middle")]),
+     [("top_left", "top_right"), ("bottom_right", "top_right")]),
     # a task by a shorter name; a size said as "times smaller" is not a count of folds
     ("do the corners in fold on the napkin", task_steps("FCIF")), ("fold the rag like an envelope", task_steps("FCIF")),
     ("make the rag four times smaller: fold it in half twice", task_steps("DSF")),
@@ -358,7 +359,7 @@ def test_count_words_tasks_and_directions(command, want):
     # a sentence that only names the garment, beside steps that say how; "upwards"; "starting at"
     ("Please fold the polo. Sleeves in, then the bottom up to the collar.", task_steps("TSF")),
     ("fold the jersey upwards from the hem", [("bottom_middle", "collar")]),
-    ("fold the napkin in half starting at the right", [("right_middle", "left_middle")]),
+    ("fold the napkin in half starting at the right", [("top_right", "top_left")]),
     ("fold the rag into a nice small square", task_steps("DSF")),
 ])
 def test_more_ways_people_say_a_fold(command, want):
@@ -369,6 +370,20 @@ def test_a_part_named_after_a_verb_and_prep_is_still_its_place():
     """The rule for a clause with no part ("then up to the waist") needs a clause without a verb: a
     misheard "fold on the lower" stays a refusal, not a fold of the garment's far side."""
     assert "does not say where" in refusal("fold on the lower edge of the towel")
+
+
+def test_a_towel_folds_in_half_at_its_corners_where_they_fold_the_same():
+    """A fold of one side of the towel onto the other grasps the side's corner, as the double
+    straight fold does, where the planner's picture shows the same fold as at the side's middle; on
+    corners folded in to the centre it grasps the middle; a later fold grasps the corner beneath."""
+    assert steps("fold the rag in half from the bottom up") == [("bottom_left", "top_left")]
+    assert steps("fold the four corners of the rag to the middle, then fold it in half from the left")[-1] == \
+        ("left_middle", "right_middle")
+    assert steps("fold the rag in half from the bottom, then in half from the right") == \
+        [("bottom_left", "top_left"), ("top_right", "top_left")]
+    assert steps("fold the left edge of the rag onto the right edge") == [("left_middle", "right_middle")]  # as said
+    flat, a, b = layout.flat("towel"), ("top_left", "top_right"), ("left_middle", "right_middle")
+    assert np.mean(np.linalg.norm(layout.fold(flat, *a).pos - layout.fold(flat, *b).pos, axis=1)) < 0.0125
 
 
 def test_the_other_parts_must_be_left_to_fold():

@@ -8,7 +8,9 @@ them like any model's answer.
 - A clause that names parts ("fold the left sleeve to the centre", "both legs up to the waist") or a
   direction ("in half from left to right", "right over left", "in half from the top") is planned
   from what it says. Figure 2: a fold of one side onto the other on a garment with no point at the
-  middle of that side (trousers) moves the side's two ends, the waist and then the leg (`_ends`).
+  middle of that side (trousers) moves the side's two ends, the waist and then the leg (`_ends`). A
+  towel's fold in half grasps the corner of the moving side, as the double straight fold does,
+  where the planner's picture shows that it folds the same as the side's middle (`_same_fold`).
 - Parts an earlier fold laid on each other are one stack (layout.py: the simulator's fold on a
   picture of the garment): a later fold of them all is one step at the part beneath ("the left leg
   onto the right leg, then the legs up to the waist" is the trousers fold; "them" after "the left leg
@@ -50,7 +52,9 @@ from __future__ import annotations
 import re
 from dataclasses import dataclass, field, replace
 from itertools import groupby
-from typing import Sequence
+from typing import NamedTuple, Sequence
+
+import numpy as np
 
 from t2f_lite.data import language
 from t2f_lite.data.tasks import TASKS
@@ -248,18 +252,50 @@ def _side(part: object) -> str | None:
     return next(iter(part.groups[0])) if len(part.groups[0]) == 1 else None
 
 
-def _ends(fold: Fold, garment: str) -> list[tuple[str, str]] | None:
-    """Figure 2: a fold of one side onto the other ("in half from left to right") moves the point at
-    the middle of that side (COMPASS) onto the other side's; when the garment has no point there (the
-    left side of trousers runs from the left waist to the left leg's hem), it moves the side's two
-    ends, top first: the left waist onto the right waist, then the left leg onto the right leg."""
+def _ends(fold: Fold, garment: str) -> tuple[list[tuple[str, str]], bool] | None:
+    """A fold of one side onto the other ("in half from left to right") as the side's ends, and
+    whether the first is figure 2's companion; None where the fold moves the point at the middle of
+    the side (COMPASS: the T-shirt's sleeve, its hem).
+
+    - Trousers (figure 2): the left side runs from the left waist to the left leg's hem and has no
+      point at its middle, so the fold moves both ends, top first: the left waist onto the right
+      waist, then the left leg onto the right leg; both actions are kept.
+    - A towel: the side's corners onto the corners across, as the double straight fold folds in half
+      (its first step, the top left corner onto the bottom left, folds the top half down): the left
+      corner first for a fold from the top or bottom, the top corner first for one from the left or
+      right. The first corner's fold lays the second on its place, so `unstack` keeps the first
+      (and grasps the corner beneath where an earlier fold stacked them)."""
     a, b = _side(fold.pick), _side(fold.place)
-    if not (a and b and {a, b} == {"left", "right"}):
+    if not (a and b and ({a, b} == {"left", "right"} or {a, b} == {"top", "bottom"})):
         return None
     compass = grammar.COMPASS[garment]
-    if compass[(a,)] != compass.get(("bottom", a)):
+    if garment == "towel":
+        if a in ("left", "right"):
+            return [(compass[(e, a)], compass[(e, b)]) for e in ("top", "bottom")], False
+        return [(compass[(a, e)], compass[(b, e)]) for e in ("left", "right")], False
+    if {a, b} != {"left", "right"} or compass[(a,)] != compass.get(("bottom", a)):
         return None
-    return [(compass[(e, a)], compass[(e, b)]) for e in ("top", "bottom")]
+    return [(compass[(e, a)], compass[(e, b)]) for e in ("top", "bottom")], True
+
+
+class Side(NamedTuple):
+    """The fold key of a towel's fold of one side onto the other (`_ends`): the fold's index and the
+    step of the side's middle that `unstack` takes instead of the corners where they would fold
+    differently."""
+
+    fold: object
+    pick: str
+    place: str
+
+
+def _middles(fold: Fold, garment: str) -> tuple[str, str]:
+    compass = grammar.COMPASS[garment]
+    return compass[(_side(fold.pick),)], compass[(_side(fold.place),)]
+
+
+def rekey(key: object, fold: object) -> object:
+    """A step's fold key given a new fold index, keeping a Side's middle step."""
+    return Side(fold, key.pick, key.place) if isinstance(key, Side) else fold
 
 
 def _rest(part: Part, garment: str, folded: list[str]) -> list[str]:
@@ -334,9 +370,15 @@ def compose(clauses: list[Clause], garment: str, notes: list | None = None) -> l
         if f.pick == "across":
             f = Fold(_across_from(f.place, garment), f.place, f.adverb)
         picks = _rest(f.pick, garment, [s[1] for s in steps]) if f.pick.rest else grammar.resolve(f.pick, garment)
+        side = _side(f.pick)
+        if garment == "towel" and side and f.place is None and f.adverb in ("up", "down", "over") \
+                and {"up": "top", "down": "bottom"}.get(f.adverb, _ACROSS[side]) == _ACROSS[side]:
+            to = _ACROSS[side]  # "the bottom up": the bottom onto the top, a fold in half (`_ends`)
+            f = Fold(f.pick, Part((frozenset({to}),), None, False, None, to), None, along=f.along)
         ends = _ends(f, garment)
         if ends:
-            steps += [(ci, p, q, i == 0, k) for i, (p, q) in enumerate(ends)]
+            key = k if ends[1] else Side(k, *_middles(f, garment))
+            steps += [(ci, p, q, ends[1] and i == 0, key) for i, (p, q) in enumerate(ends[0])]
             continue
         if f.along is not None:  # "them" after "the left leg onto the right leg": both legs
             picks = list(dict.fromkeys(picks + grammar.resolve(f.along, garment, pick=picks[0])))
@@ -369,38 +411,62 @@ def unstack(steps: list[tuple], garment: str, notes: list | None = None) -> list
     the right leg up to the right waist, the trousers fold), and a step of a fold whose part an
     earlier step of the same fold already laid on its place dropped ("the right corners to the
     left": the top right corner's fold takes the bottom right one along); each said in `notes`. A
-    step whose fold is None (a fold in half a vague clause asks for) is never merged, and figure 2's
-    companion step is kept. Refusal for more than MAX_SUBTASKS steps."""
+    step whose fold is None is never merged, and figure 2's companion step is kept. A towel's fold
+    of one side onto the other (a Side key, `_ends`) is folded at its corners where the picture shows
+    that the same fold as at the side's middle, else at the middle (the corners folded in to the
+    centre no longer span the side). Refusal for more than MAX_SUBTASKS steps."""
     out: list[tuple[str, str]] = []
     for fold, group in groupby(steps, key=lambda s: s[4]):
         group = list(group)
         if fold is None or len(group) == 1:  # nothing to merge or drop: the simulator is not asked
             out += [(s[1], s[2]) for s in group]
             continue
-        beneath = set()
-        for stack in layout.stacks(layout.after(garment, tuple(out)), [s[1] for s in group]):
-            beneath.add(stack[0])
-            if len(stack) > 1 and notes is not None:
-                names = [f"the {language.canonical_part(p)}" for p in stack[1:]]
-                above = " and ".join([", ".join(names[:-1]), names[-1]] if len(names) > 1 else names)
-                notes.append(f"{above} {'lie' if len(stack) > 2 else 'lies'} on the "
-                             f"{language.canonical_part(stack[0])}: one fold of the "
-                             f"{language.canonical_part(stack[0])} moves them together")
-        companions = any(s[3] for s in group)  # figure 2's fold keeps both its actions
-        folded = False
-        for _, pick, place, _, _ in group:
-            if pick not in beneath:
-                continue
-            if folded and not companions and layout.lies_on(layout.after(garment, tuple(out)), pick, place):
-                if notes is not None:  # "the right corners to the left": the first fold took both
-                    notes.append(f"the fold before already laid the {language.canonical_part(pick)} on the "
-                                 f"{language.canonical_part(place)}")
-                continue
-            out.append((pick, place))
-            folded = True
+        said: list[str] = []
+        folded = _fold_group(group, garment, tuple(out), said)
+        if isinstance(fold, Side):  # the corner's fold laying the other corner is the fold in half itself
+            said = [n for n in said if " already lays " not in n]
+            if not _same_fold(garment, tuple(out), folded, [(fold.pick, fold.place)]):
+                folded, said = [(fold.pick, fold.place)], []
+        out += folded
+        if notes is not None:
+            notes += said
     if len(out) > MAX_SUBTASKS:
         raise Refusal(f"that is {len(out)} folds; a plan has at most {MAX_SUBTASKS}")
     return out
+
+
+def _fold_group(group: list[tuple], garment: str, done: tuple, notes: list) -> list[tuple[str, str]]:
+    """unstack's steps for the steps of one fold, after the steps `done`; what it chose in `notes`."""
+    beneath, out = set(), []
+    for stack in layout.stacks(layout.after(garment, done), [s[1] for s in group]):
+        beneath.add(stack[0])
+        if len(stack) > 1:
+            names = [f"the {language.canonical_part(p)}" for p in stack[1:]]
+            above = " and ".join([", ".join(names[:-1]), names[-1]] if len(names) > 1 else names)
+            notes.append(f"{above} {'lie' if len(stack) > 2 else 'lies'} on the "
+                         f"{language.canonical_part(stack[0])}: one fold of the "
+                         f"{language.canonical_part(stack[0])} moves them together")
+    companions = any(s[3] for s in group)  # figure 2's fold keeps both its actions
+    for _, pick, place, _, _ in group:
+        if pick not in beneath:
+            continue
+        if out and not companions and layout.lies_on(layout.after(garment, done + tuple(out)), pick, place):
+            p, q = out[-1]  # "the right corners to the left": the first fold took both
+            notes.append(f"folding the {language.canonical_part(p)} onto the {language.canonical_part(q)} "
+                         f"already lays the {language.canonical_part(pick)} on the {language.canonical_part(place)}")
+            continue
+        out.append((pick, place))
+    return out
+
+
+SAME_FOLD_M = 0.0125  # the benchmark's success threshold (MPD): two folds this close are one
+
+
+def _same_fold(garment: str, done: tuple, a: list, b: list) -> bool:
+    """Whether steps `a` and `b`, each after the steps `done`, leave the planner's picture within
+    SAME_FOLD_M of each other (mean particle distance, layout.py)."""
+    one, two = layout.after(garment, done + tuple(a)), layout.after(garment, done + tuple(b))
+    return float(np.mean(np.linalg.norm(one.pos - two.pos, axis=1))) < SAME_FOLD_M
 
 
 def _with_task(clauses: list[Clause], steps: list[tuple], garment: str) -> str | None:
@@ -533,12 +599,12 @@ def read_whole(command: str) -> Whole:
     return Whole(named_task(command), shape, sum(counts) if said_count else None, sides)
 
 
-def _half_steps(sides: tuple, garment: str) -> list[tuple[str, str, bool]]:
-    """The (pick, place, companion) steps of one fold in half from sides[0] to sides[1], as if said
-    ("from left to right")."""
-    fold = Fold(Part((frozenset({sides[0]}),), None, False, None, sides[0]),
+def _half_steps(sides: tuple, garment: str, fold: object = 0) -> list[tuple]:
+    """Compose's (clause 0, pick, place, companion, key) steps of one fold in half from sides[0] to
+    sides[1], as if said ("from left to right"), their key given the fold index `fold`."""
+    said = Fold(Part((frozenset({sides[0]}),), None, False, None, sides[0]),
                 Part((frozenset({sides[1]}),), None, False, None, sides[1]))
-    return [(p, q, c) for _, p, q, c, _ in compose([Clause("", [fold])], garment)]
+    return [(0, p, q, c, rekey(key, fold)) for _, p, q, c, key in compose([Clause("", [said])], garment)]
 
 
 def _across(sides: tuple) -> tuple:
@@ -600,7 +666,7 @@ def plan_whole(w: Whole, garment: str | None) -> tuple[str, str, list[tuple[str,
     folds = [first] + ([_across(first)] if (w.count or 1) >= 2 else [])
     notes += [f"folding {lead}from {first[0]} to {first[1]}"] + [f"then folding from {a} to {b}" for a, b in folds[1:]]
     said = "; ".join(notes)
-    steps = unstack([(0, p, q, c, k) for k, sides in enumerate(folds) for p, q, c in _half_steps(sides, garment)],
+    steps = unstack([s for k, sides in enumerate(folds) for s in _half_steps(sides, garment, k)],
                     garment, notes)  # the second fold in half of trousers: the legs, now one stack
     reasoning = (f"The command asks for {'two folds' if len(folds) > 1 else 'one fold'} in half and "
                  f"leaves the direction open: {said}. " + _describe(steps, ""))
@@ -633,7 +699,7 @@ def _halves(clauses: list[Clause], steps: list[tuple], garment: str, notes: list
                     raise Refusal(f"'{cl.text}': the same parts folded a second time would not move; "
                                   f"say the second fold")
                 previous = _across(previous)  # "in half from left to right twice": and once across
-                out += [(ci, p, q, c, ("again", ci)) for p, q, c in _half_steps(previous, garment)]
+                out += [(ci, *s[1:]) for s in _half_steps(previous, garment, ("again", ci))]
                 notes.append(f"the second fold: from {previous[0]} to {previous[1]}")
             continue
         if garment == "trousers" and _has(cl.text, *_LEG_ON_LEG):  # "leg over leg": the trousers fold's first
@@ -646,7 +712,7 @@ def _halves(clauses: list[Clause], steps: list[tuple], garment: str, notes: list
             return None
         said = LENGTHWISE if _has(cl.text, *_ALONG) else CROSSWISE if _has(cl.text, *_ACROSS_WORDS) else None
         previous = said or (_across(previous) if previous else DEFAULT_HALF[garment])
-        out += [(ci, p, q, c, ("vague", ci)) for p, q, c in _half_steps(previous, garment)]
+        out += [(ci, *s[1:]) for s in _half_steps(previous, garment, ("vague", ci))]
         notes.append(f"'{cl.text}': folding from {previous[0]} to {previous[1]}")
     return out
 
