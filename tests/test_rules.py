@@ -361,6 +361,13 @@ def test_count_words_tasks_and_directions(command, want):
     ("fold the jersey upwards from the hem", [("bottom_middle", "collar")]),
     ("fold the napkin in half starting at the right", [("top_right", "top_left")]),
     ("fold the rag into a nice small square", task_steps("DSF")),
+    # a word said before the command; a bare noun said once is a part, twice a shape; "ankles"; "right-hand"
+    ("Okay, fold the polo in thirds", task_steps("TSF")),
+    ("Right, fold the napkin into quarters", task_steps("DSF")),
+    ("both sleeves to the middle, then hem to collar, on the polo", task_steps("TSF")),
+    ("fold the napkin corner to corner, then corner to corner again", task_steps("DTF")),
+    ("fold the ankles of the joggers up to the knees", [("left_leg", "left_knee"), ("right_leg", "right_knee")]),
+    ("fold the bottom left-hand corner of the rag to the centre", [("bottom_left", "centre")]),
 ])
 def test_more_ways_people_say_a_fold(command, want):
     assert steps(command) == want

@@ -66,7 +66,7 @@ NOUNS_SAID = {  # word -> noun; plurals below
     "corner": "corner", "edge": "edge", "side": "side", "half": "side", "sleeve": "sleeve",
     "arm": "sleeve", "cuff": "cuff", "shoulder": "shoulder", "leg": "leg", "knee": "knee",
     "waist": "waist", "waistband": "waist", "waistline": "waist", "hem": "hem", "collar": "collar",
-    "neckline": "collar", "neck": "collar", "neckband": "collar", "crotch": "crotch",
+    "neckline": "collar", "neck": "collar", "neckband": "collar", "crotch": "crotch", "ankle": "hem",
     "centre": "centre", "center": "centre", "inner": "centre", "middle": "middle", "chest": "chest",
 }
 PLURALS_SAID = {w + "s": n for w, n in NOUNS_SAID.items()
@@ -88,6 +88,7 @@ REFS = ("it", "them", "they")
 CONNECTIVES = ("and then", "and after that", "and afterwards", "and next", "and finally", "then",
                "after that", "afterwards", "next", "finally")
 PURPOSE = ("that", "they", "it", "the", "both", "all", "each", "every", "its", "their")  # "so ..."
+INTERJECTIONS = ("right", "ok", "okay", "alright", "so", "well", "now", "hey", "robot")
 LEADING = ("first", "firstly", "please", "now")  # words a clause may start with, dropped
 
 # the points of each garment by the sides that name them, clockwise from the top left
@@ -179,6 +180,8 @@ def clauses(text: str) -> list[list[str]]:
     for c in out:
         while c and c[0] in LEADING:
             c.pop(0)
+    if len(w) > 1 and w[0] in INTERJECTIONS and w[1] == "," and out and out[0] and out[0][0] == w[0]:
+        out[0].pop(0)  # "Right, fold the towel ...": a word said before the command, not a side
     return [c for c in out if c]
 
 
@@ -251,7 +254,7 @@ def _sides_at(w: Sequence[str], i: int) -> tuple[list[frozenset], int]:
                 groups.append(frozenset(cur))
                 cur = set()
             cur.add(side)
-            i += 1
+            i += 1 + (w[i + 1:i + 2] == ["hand"] and side in ("left", "right"))  # "the right-hand corner"
             continue
         j = i + 1 + (w[i + 1:i + 2] == ["the"])
         if not (cur and w[i] == "and" and j < len(w) and w[j] in SIDES):
@@ -314,7 +317,8 @@ def _part_at(w: Sequence[str], i: int, conjoin: bool = True) -> tuple[object, in
         return exact, j + exact_n
     if not noun and not groups:
         return None, i
-    if noun in _PAIRED and not groups and count is None and not plural and (indefinite or not definite):
+    if noun in _PAIRED and not groups and count is None and not plural and (indefinite or not definite) \
+            and (indefinite or _shape_after(w, k, noun)):
         return "vague", k  # "one leg", "corner to corner": the shape of a fold, not a part
     if plural and not groups and noun == "side":
         groups = [frozenset({"left"}), frozenset({"right"})]  # a garment's sides: its left and right
@@ -327,6 +331,23 @@ def _part_at(w: Sequence[str], i: int, conjoin: bool = True) -> tuple[object, in
                         None, garment or more.garment)
             k = end
     return part, k
+
+
+def _shape_after(w: Sequence[str], k: int, noun: str) -> bool:
+    """Whether a bare noun at w[k - 1] is the shape of a fold ("corner to corner", "leg over leg",
+    "sleeve to the other"), unless a prep follows it and then another noun: "hem to collar" names
+    the hem."""
+    for size in (1, 2, 3):  # the second noun of "corner to corner"
+        if k - 2 - size >= 0 and _match(w, k - 1 - size, _PREPS) == size and _noun_at(w, k - 2 - size)[0] == noun:
+            return True
+    n = _match(w, k, _PREPS)
+    if k >= len(w) or not n:
+        return True
+    j = k + n + (k + n < len(w) and w[k + n] in DETERMINERS)
+    if j < len(w) and w[j] in ("other", "opposite"):
+        return True
+    nxt = _noun_at(w, j)[0]
+    return nxt is None or nxt == noun  # "hem to collar": another noun, so a part
 
 
 def chunks(clause: Sequence[str]) -> list[Chunk]:
