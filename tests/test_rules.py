@@ -310,14 +310,16 @@ def test_count_words_tasks_and_directions(command, want):
 
 
 @pytest.mark.parametrize("command, want", [
-    # garment words: "flannel", "serviette", "leggings", "khakis", one "pant leg"; "the square" but not "a square"
+    # garment words: "flannel", "serviette", "leggings", "khakis", one "pant leg"; "the square", not "a square"
     ("halve the flannel twice", task_steps("DSF")), ("fold the serviette diagonally twice", task_steps("DTF")),
-    ("fold my leggings", task_steps("TF")), ("put the left pant leg onto the right pant leg", [("left_leg", "right_leg")]),
+    ("fold my leggings", task_steps("TF")),
+    ("put the left pant leg onto the right pant leg", [("left_leg", "right_leg")]),
     ("fold the square into quarters", task_steps("DSF")),
     # a list of parts with commas, a count after the sides, "the bottom of the legs"
     ("bring the bottom right, bottom left and top left corners into the middle",
      [("bottom_right", "centre"), ("bottom_left", "centre"), ("top_left", "centre")]),
-    ("fold the bottom two corners of the rag up to the middle", [("bottom_right", "centre"), ("bottom_left", "centre")]),
+    ("fold the bottom two corners of the rag up to the middle",
+     [("bottom_right", "centre"), ("bottom_left", "centre")]),
     ("fold the bottom of the right leg up to the knee", [("right_leg", "right_knee")]),
     # the adverb between the verb and its part, a purpose after "so"
     ("tuck in both sleeves of the polo", [("right_sleeve", "centre"), ("left_sleeve", "centre")]),
@@ -328,13 +330,16 @@ def test_count_words_tasks_and_directions(command, want):
     # two folds joined by "and" without a second verb; one place said for both
     ("fold the top right corner to the bottom left corner and the top left corner to the bottom right one",
      [("top_right", "bottom_left"), ("top_left", "bottom_right")]),
-    ("fold the left sleeve and then the right sleeve to the collar", [("left_sleeve", "collar"), ("right_sleeve", "collar")]),
+    ("fold the left sleeve and then the right sleeve to the collar",
+     [("left_sleeve", "collar"), ("right_sleeve", "collar")]),
     # "the same" with the twin: its place mirrored when it lies on the first part's side
     ("fold the right hem up to the right knee, then do the same with the left hem",
      [("right_leg", "right_knee"), ("left_leg", "left_knee")]),
     # a clause with no part: what was folded ("then up to the waist", "both"), or the garment ("it")
-    ("fold the right leg over the left one and then up to the waistband", [("right_leg", "left_leg"), ("left_leg", "left_waist")]),
-    ("lay the left leg on the right leg, then fold both up to the waist", [("left_leg", "right_leg"), ("right_leg", "right_waist")]),
+    ("fold the right leg over the left one and then up to the waistband",
+     [("right_leg", "left_leg"), ("left_leg", "left_waist")]),
+    ("lay the left leg on the right leg, then fold both up to the waist",
+     [("left_leg", "right_leg"), ("right_leg", "right_waist")]),
     ("fold the slacks in half lengthwise and then fold them up to the waist",
      [("left_waist", "right_waist"), ("left_leg", "right_leg"), ("right_leg", "right_waist")]),
     ("fold it up to the collar", [("bottom_middle", "collar")]),

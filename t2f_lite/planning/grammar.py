@@ -392,7 +392,7 @@ def _chunk_at(w: Sequence[str], i: int, before: list) -> tuple[Chunk | None, int
     if part is not None:
         return Chunk("vague" if part == "vague" else "part", part, " ".join(w[i:end])), end - i
     if x in ("both", "all") and (nxt in ADVERBS or nxt in ("of", "") or _match(w, i + 1, _PREPS)):
-        n = 3 if w[i + 1:i + 3] in (["of", "them"], ["of", "these"], ["of", "those"]) else 1
+        n = 3 if w[i + 1:i + 3] in (["of", "them"], ["of", "it"], ["of", "these"], ["of", "those"]) else 1
         return Chunk("ref", "them", " ".join(w[i:i + n])), n  # "fold both up": what was folded, "them"
     n = _match(w, i, _PREPS)
     if x in ADVERBS and (not n or _match(w, i + 1, _PREPS) or not _starts_target(w, i + 1, x)):

@@ -293,7 +293,7 @@ def _middles(fold: Fold, garment: str) -> tuple[str, str]:
     return compass[(_side(fold.pick),)], compass[(_side(fold.place),)]
 
 
-def rekey(key: object, fold: object) -> object:
+def _rekey(key: object, fold: object) -> object:
     """A step's fold key given a new fold index, keeping a Side's middle step."""
     return Side(fold, key.pick, key.place) if isinstance(key, Side) else fold
 
@@ -413,7 +413,7 @@ def unstack(steps: list[tuple], garment: str, notes: list | None = None) -> list
     left": the top right corner's fold takes the bottom right one along); each said in `notes`. A
     step whose fold is None is never merged, and figure 2's companion step is kept. A towel's fold
     of one side onto the other (a Side key, `_ends`) is folded at its corners where the picture shows
-    that the same fold as at the side's middle, else at the middle (the corners folded in to the
+    that this folds the same as the side's middle, else at the middle (corners folded in to the
     centre no longer span the side). Refusal for more than MAX_SUBTASKS steps."""
     out: list[tuple[str, str]] = []
     for fold, group in groupby(steps, key=lambda s: s[4]):
@@ -604,7 +604,7 @@ def _half_steps(sides: tuple, garment: str, fold: object = 0) -> list[tuple]:
     sides[1], as if said ("from left to right"), their key given the fold index `fold`."""
     said = Fold(Part((frozenset({sides[0]}),), None, False, None, sides[0]),
                 Part((frozenset({sides[1]}),), None, False, None, sides[1]))
-    return [(0, p, q, c, rekey(key, fold)) for _, p, q, c, key in compose([Clause("", [said])], garment)]
+    return [(0, p, q, c, _rekey(key, fold)) for _, p, q, c, key in compose([Clause("", [said])], garment)]
 
 
 def _across(sides: tuple) -> tuple:
@@ -685,15 +685,18 @@ def _describe(steps: Sequence[tuple[str, str]], note: str) -> str:
 
 def _halves(clauses: list[Clause], steps: list[tuple], garment: str, notes: list) -> list[tuple] | None:
     """Compose's steps with each clause that names no part but a fold in half ("..., then in half
-    again") folded in half, those steps in compose's form with fold None: across the fold in half
-    before it, or the garment's default direction when there is none (DEFAULT_HALF); each choice
-    said in `notes`. None if another vague clause (a triangle, thirds, "fold it up") is among them."""
+    again") folded in half, those steps in compose's form with a fold key of their own: lengthwise
+    or crosswise as said, else across the fold in half before it, or the garment's default
+    direction when there is none (DEFAULT_HALF); "leg over leg" of trousers is the trousers fold's
+    first step; each choice said in `notes`. None if another vague clause (a triangle, thirds, "fold
+    it up") is among them. "Again" on a clause that names its fold after an earlier fold in half is
+    that fold ("then in half again from left to right"), not one more."""
     out, previous = [], None
     for ci, cl in enumerate(clauses):
         if not cl.vague:
             out += [s for s in steps if s[0] == ci]
-            again = previous is not None and not _has(cl.text, *_TIMES)  # "then in half again left to
-            previous = next((s for f in reversed(cl.folds) if (s := _sides(f))), previous)  # right": once
+            again = previous is not None and not _has(cl.text, *_TIMES)  # "again" names this fold
+            previous = next((s for f in reversed(cl.folds) if (s := _sides(f))), previous)
             if _has(cl.text, *_REPEAT) and not again:
                 if not (cl.folds and _sides(cl.folds[-1])):
                     raise Refusal(f"'{cl.text}': the same parts folded a second time would not move; "
