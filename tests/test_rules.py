@@ -385,15 +385,17 @@ def test_a_part_named_after_a_verb_and_prep_is_still_its_place():
 
 
 def test_a_towel_folds_in_half_at_its_corners_where_they_fold_the_same():
-    """A fold of one side of the towel onto the other grasps the side's corner, as the double
-    straight fold does, where the planner's picture shows the same fold as at the side's middle; on
-    corners folded in to the centre it grasps the middle; a later fold grasps the corner beneath."""
+    """A fold of one side (or edge) of the towel onto the other grasps the side's corner, as the
+    double straight fold does, where the planner's picture shows the same fold as at the side's
+    middle; on corners folded in to the centre it grasps the middle; a later fold grasps the corner
+    beneath; an edge folded anywhere else is grasped at its middle."""
     assert steps("fold the rag in half from the bottom up") == [("bottom_left", "top_left")]
     assert steps("fold the four corners of the rag to the middle, then fold it in half from the left")[-1] == \
         ("left_middle", "right_middle")
     assert steps("fold the rag in half from the bottom, then in half from the right") == \
         [("bottom_left", "top_left"), ("top_right", "top_left")]
-    assert steps("fold the left edge of the rag onto the right edge") == [("left_middle", "right_middle")]  # as said
+    assert steps("fold the left edge of the rag onto the right edge") == [("top_left", "top_right")]
+    assert steps("fold the top edge of the rag down to the centre") == [("top_middle", "centre")]
     flat, a, b = layout.flat("towel"), ("top_left", "top_right"), ("left_middle", "right_middle")
     assert np.mean(np.linalg.norm(layout.fold(flat, *a).pos - layout.fold(flat, *b).pos, axis=1)) < 0.0125
 

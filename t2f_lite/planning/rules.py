@@ -245,9 +245,11 @@ def _refs_to_garment(clauses: list[Clause]) -> None:
             cl.folds, cl.vague = keep, not keep
 
 
-def _side(part: object) -> str | None:
-    """The one side a bare side phrase names ("left", "the left half", "the left side"), else None."""
-    if not isinstance(part, Part) or part.noun not in (None, "side") or len(part.groups) != 1:
+def _side(part: object, edge: bool = False) -> str | None:
+    """The one side a bare side phrase names ("left", "the left half", "the left side"; with `edge`,
+    "the left edge" too), else None."""
+    if not isinstance(part, Part) or part.noun not in (None, "side", *(("edge",) if edge else ())) \
+            or len(part.groups) != 1:
         return None
     return next(iter(part.groups[0])) if len(part.groups[0]) == 1 else None
 
@@ -260,12 +262,13 @@ def _ends(fold: Fold, garment: str) -> tuple[list[tuple[str, str]], bool] | None
     - Trousers (figure 2): the left side runs from the left waist to the left leg's hem and has no
       point at its middle, so the fold moves both ends, top first: the left waist onto the right
       waist, then the left leg onto the right leg; both actions are kept.
-    - A towel: the side's corners onto the corners across, as the double straight fold folds in half
-      (its first step, the top left corner onto the bottom left, folds the top half down): the left
-      corner first for a fold from the top or bottom, the top corner first for one from the left or
-      right. The first corner's fold lays the second on its place, so `unstack` keeps the first
-      (and grasps the corner beneath where an earlier fold stacked them)."""
-    a, b = _side(fold.pick), _side(fold.place)
+    - A towel (its side or its edge, "the left edge onto the right edge"): the side's corners onto
+      the corners across, as the double straight fold folds in half (its first step, the top left
+      corner onto the bottom left, folds the top half down): the left corner first for a fold from
+      the top or bottom, the top corner first for one from the left or right. The first corner's
+      fold lays the second on its place, so `unstack` keeps the first (and grasps the corner
+      beneath where an earlier fold stacked them)."""
+    a, b = _side(fold.pick, garment == "towel"), _side(fold.place, garment == "towel")
     if not (a and b and ({a, b} == {"left", "right"} or {a, b} == {"top", "bottom"})):
         return None
     compass = grammar.COMPASS[garment]
@@ -290,7 +293,7 @@ class Side(NamedTuple):
 
 def _middles(fold: Fold, garment: str) -> tuple[str, str]:
     compass = grammar.COMPASS[garment]
-    return compass[(_side(fold.pick),)], compass[(_side(fold.place),)]
+    return compass[(_side(fold.pick, True),)], compass[(_side(fold.place, True),)]
 
 
 def _rekey(key: object, fold: object) -> object:
