@@ -52,7 +52,7 @@ def refusal(command: str) -> str:
     ("fold the right side of the towel onto the left side", [("top_right", "top_left")]),
     ("fold the top half of the towel down over the bottom half", [("top_left", "bottom_left")]),
     ("bring the bottom half of the shirt up to the top", [("bottom_middle", "collar")]),
-    ("fold the upper edge of the towel down to the centre", [("top_middle", "centre")]),
+    ("fold the upper edge of the towel down to the centre", [("top_left", "left_middle")]),
     ("fold the tee shirt in half from right to left", [("right_sleeve", "left_sleeve")]),
     ("fold the jeans in half, left over right", [("left_waist", "right_waist"), ("left_leg", "right_leg")]),
     ("fold the slacks in half from the bottom up", [("right_leg", "right_waist"), ("left_leg", "left_waist")]),
@@ -74,7 +74,7 @@ def refusal(command: str) -> str:
     ("fold the bottoms of the slacks up to the knees", [("left_leg", "left_knee"), ("right_leg", "right_knee")]),
     ("fold the bottom right corner of the cloth to the left", [("bottom_right", "bottom_left")]),  # straight across
     ("Fold the left edge and the right edge of the towel to the centre",
-     [("left_middle", "centre"), ("right_middle", "centre")]),
+     [("top_left", "top_middle"), ("top_right", "top_middle")]),
     ("fold the legs of the pants together", [("left_leg", "right_leg")]),
     # sequences: then, and then, after that, first ... then, commas, ";", "and" before a verb
     ("fold the left sleeve in, the right sleeve in, and then fold the bottom up to the collar",
@@ -388,14 +388,17 @@ def test_a_towel_folds_in_half_at_its_corners_where_they_fold_the_same():
     """A fold of one side (or edge) of the towel onto the other grasps the side's corner, as the
     double straight fold does, where the planner's picture shows the same fold as at the side's
     middle; on corners folded in to the centre it grasps the middle; a later fold grasps the corner
-    beneath; an edge folded anywhere else is grasped at its middle."""
+    beneath; an edge's middle folded elsewhere is grasped at a corner of that edge moved as far,
+    where that folds the same."""
     assert steps("fold the rag in half from the bottom up") == [("bottom_left", "top_left")]
     assert steps("fold the four corners of the rag to the middle, then fold it in half from the left")[-1] == \
         ("left_middle", "right_middle")
     assert steps("fold the rag in half from the bottom, then in half from the right") == \
         [("bottom_left", "top_left"), ("top_right", "top_left")]
     assert steps("fold the left edge of the rag onto the right edge") == [("top_left", "top_right")]
-    assert steps("fold the top edge of the rag down to the centre") == [("top_middle", "centre")]
+    # an edge's middle folded elsewhere: a corner of that edge moved as far, where it folds the same
+    assert steps("fold the top edge of the rag down to the centre") == [("top_left", "left_middle")]
+    assert steps("fold the bottom edge of the rag to the top left corner") == [("bottom_middle", "top_left")]
     flat, a, b = layout.flat("towel"), ("top_left", "top_right"), ("left_middle", "right_middle")
     assert np.mean(np.linalg.norm(layout.fold(flat, *a).pos - layout.fold(flat, *b).pos, axis=1)) < 0.0125
 

@@ -10,7 +10,9 @@ them like any model's answer.
   from what it says. Figure 2: a fold of one side onto the other on a garment with no point at the
   middle of that side (trousers) moves the side's two ends, the waist and then the leg (`_ends`). A
   towel's fold in half grasps the corner of the moving side, as the double straight fold does,
-  where the planner's picture shows that it folds the same as the side's middle (`_same_fold`).
+  where the planner's picture shows that it folds the same as the side's middle (`_same_fold`), and
+  an edge's middle folded elsewhere is grasped at a corner of that edge moved as far
+  (`_corner_grasps`): the corners are the parts the towel's tasks grasp.
 - Parts an earlier fold laid on each other are one stack (layout.py: the simulator's fold on a
   picture of the garment): a later fold of them all is one step at the part beneath ("the left leg
   onto the right leg, then the legs up to the waist" is the trousers fold; "them" after "the left leg
@@ -61,6 +63,7 @@ from t2f_lite.data.tasks import TASKS
 from t2f_lite.planning import grammar, layout
 from t2f_lite.planning.grammar import Part, PartError
 from t2f_lite.planning.prompt import MAX_SUBTASKS, REASONING, REFUSAL_PREFIX, Messages, format_answer
+from t2f_lite.sim.cloth import keypoint_xy
 from t2f_lite.sim.garments import GARMENT_KINDS, keypoint_names
 
 CAN_DO = ("fold any named part onto another ('fold the left sleeve of the T-shirt to the centre', "
@@ -435,6 +438,31 @@ def unstack(steps: list[tuple], garment: str, notes: list | None = None) -> list
             notes += said
     if len(out) > MAX_SUBTASKS:
         raise Refusal(f"that is {len(out)} folds; a plan has at most {MAX_SUBTASKS}")
+    return _corner_grasps(out, garment) if garment == "towel" else out
+
+
+# a towel edge's middle -> the corners at its ends, in the order tried
+EDGE_CORNERS = {"top_middle": ("top_left", "top_right"), "bottom_middle": ("bottom_left", "bottom_right"),
+                "left_middle": ("top_left", "bottom_left"), "right_middle": ("top_right", "bottom_right")}
+
+
+def _corner_grasps(steps: list[tuple[str, str]], garment: str) -> list[tuple[str, str]]:
+    """A towel step that grasps an edge's middle ("the top edge down to the centre"), grasped at a
+    corner of that edge instead where the picture shows the same fold: the corner moved as far, to
+    the part that lies there (the top left corner to the left edge's middle); the corners are the
+    parts the double straight, double triangle and four corners folds grasp."""
+    out: list[tuple[str, str]] = []
+    for pick, place in steps:
+        state = layout.after(garment, tuple(out))
+        move = keypoint_xy(state, place) - keypoint_xy(state, pick)
+        for corner in EDGE_CORNERS.get(pick, ()):
+            to = keypoint_xy(state, corner) + move
+            near = [k for k in keypoint_names(garment) if np.linalg.norm(keypoint_xy(state, k) - to) < layout.STACK_M]
+            there = min(near, key=lambda k: float(state.height[state.keypoints[k]]), default=None)  # beneath
+            if there not in (None, corner) and _same_fold(garment, tuple(out), [(corner, there)], [(pick, place)]):
+                pick, place = corner, there
+                break
+        out.append((pick, place))
     return out
 
 
