@@ -453,9 +453,9 @@ def _corner_grasps(steps: list[tuple[str, str]], garment: str) -> list[tuple[str
     parts the double straight, double triangle and four corners folds grasp."""
     out: list[tuple[str, str]] = []
     for pick, place in steps:
-        state = layout.after(garment, tuple(out))
-        move = keypoint_xy(state, place) - keypoint_xy(state, pick)
+        state = layout.after(garment, tuple(out)) if pick in EDGE_CORNERS else None  # asked only here
         for corner in EDGE_CORNERS.get(pick, ()):
+            move = keypoint_xy(state, place) - keypoint_xy(state, pick)
             to = keypoint_xy(state, corner) + move
             near = [k for k in keypoint_names(garment) if np.linalg.norm(keypoint_xy(state, k) - to) < layout.STACK_M]
             there = min(near, key=lambda k: float(state.height[state.keypoints[k]]), default=None)  # beneath
