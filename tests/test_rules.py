@@ -400,7 +400,11 @@ def test_a_towel_folds_in_half_at_its_corners_where_they_fold_the_same():
     assert steps("fold the top edge of the rag down to the centre") == [("top_left", "left_middle")]
     assert steps("fold the bottom edge of the rag to the top left corner") == [("bottom_middle", "top_left")]
     flat, a, b = layout.flat("towel"), ("top_left", "top_right"), ("left_middle", "right_middle")
-    assert np.mean(np.linalg.norm(layout.fold(flat, *a).pos - layout.fold(flat, *b).pos, axis=1)) < 0.0125
+    assert mpd(layout.fold(flat, *a).pos, layout.fold(flat, *b).pos) < SUCCESS_MPD_M
+    assert layout.same_fold("towel", (), [a], [b]) and not layout.same_fold("towel", (), [a], [("top_left", "centre")])
+    # the top left corner folded onto the left edge's middle lies on it: the middle is the part beneath
+    folded = layout.after("towel", (("top_left", "left_middle"),))
+    assert layout.parts_at(folded, "towel", keypoint_xy(flat, "left_middle"))[:2] == ["left_middle", "top_left"]
 
 
 def test_the_other_parts_must_be_left_to_fold():

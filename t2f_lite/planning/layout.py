@@ -9,18 +9,23 @@ simulator's own fold on a picture of the garment: the flat garment of its middle
 pick-and-place (tasks.oracle_action, cloth.pick_place), which folds the cloth on the pick's side of
 the fold line that is joined to the grasp (a leg folded up to its knee takes that leg's hem, not the
 other leg's). Parts closer than STACK_M lie on each other; the part lower on the table
-(cloth.height) is the one beneath. A state is a Cloth; each fold costs the simulator about 0.07 s,
-so the planner asks only for a fold that names several parts (`after` caches by the steps so far).
+(cloth.height) is the one beneath. Two ways of folding are the same fold when their pictures end
+within the benchmark's success threshold (metrics.mpd < SUCCESS_MPD_M: `same_fold`). A state is a
+Cloth; each fold costs the simulator about 0.07 s, so the planner asks only for a fold that names
+several parts, a towel's fold in half, or a step at an edge's middle (`after` caches by the steps
+so far).
 """
 from __future__ import annotations
 
 from functools import lru_cache
+from typing import Sequence
 
 import numpy as np
 
 from t2f_lite.data.tasks import SubTask, oracle_action
 from t2f_lite.sim.cloth import Cloth, copy_cloth, keypoint_xy, make_garment, pick_place
-from t2f_lite.sim.garments import SIZE_BOUNDS
+from t2f_lite.sim.garments import SIZE_BOUNDS, keypoint_names
+from t2f_lite.sim.metrics import SUCCESS_MPD_M, mpd
 
 STACK_M = 0.03  # parts this close (metres) lie on each other
 
@@ -68,5 +73,20 @@ def stacks(state: Cloth, parts: list[str]) -> list[list[str]]:
                 break
         else:
             groups.append([p])
-    height = state.height
-    return [sorted(g, key=lambda p: (float(height[state.keypoints[p]]), g.index(p))) for g in groups]
+    return [_beneath_first(state, g) for g in groups]
+
+
+def _beneath_first(state: Cloth, parts: list[str]) -> list[str]:
+    return sorted(parts, key=lambda p: (float(state.height[state.keypoints[p]]), parts.index(p)))
+
+
+def parts_at(state: Cloth, garment: str, xy: np.ndarray) -> list[str]:
+    """The garment's parts lying within STACK_M of the point xy (metres), the part beneath first."""
+    return _beneath_first(state, [k for k in keypoint_names(garment)
+                                  if np.linalg.norm(keypoint_xy(state, k) - xy) < STACK_M])
+
+
+def same_fold(garment: str, done: tuple, a: Sequence[tuple[str, str]], b: Sequence[tuple[str, str]]) -> bool:
+    """Whether the steps `a` and the steps `b`, each after the steps `done`, leave the picture within
+    the benchmark's success threshold of each other (mean particle distance, metrics.mpd)."""
+    return mpd(after(garment, done + tuple(a)).pos, after(garment, done + tuple(b)).pos) < SUCCESS_MPD_M

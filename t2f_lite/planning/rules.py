@@ -10,9 +10,9 @@ them like any model's answer.
   from what it says. Figure 2: a fold of one side onto the other on a garment with no point at the
   middle of that side (trousers) moves the side's two ends, the waist and then the leg (`_ends`). A
   towel's fold in half grasps the corner of the moving side, as the double straight fold does,
-  where the planner's picture shows that it folds the same as the side's middle (`_same_fold`), and
-  an edge's middle folded elsewhere is grasped at a corner of that edge moved as far
-  (`_corner_grasps`): the corners are the parts the towel's tasks grasp.
+  where the planner's picture shows that it folds the same as the side's middle
+  (`layout.same_fold`), and an edge's middle folded elsewhere is grasped at a corner of that edge
+  moved as far (`_corner_grasps`): the corners are the parts the towel's tasks grasp.
 - Parts an earlier fold laid on each other are one stack (layout.py: the simulator's fold on a
   picture of the garment): a later fold of them all is one step at the part beneath ("the left leg
   onto the right leg, then the legs up to the waist" is the trousers fold; "them" after "the left leg
@@ -55,8 +55,6 @@ import re
 from dataclasses import dataclass, field, replace
 from itertools import groupby
 from typing import NamedTuple, Sequence
-
-import numpy as np
 
 from t2f_lite.data import language
 from t2f_lite.data.tasks import TASKS
@@ -431,7 +429,7 @@ def unstack(steps: list[tuple], garment: str, notes: list | None = None) -> list
         folded = _fold_group(group, garment, tuple(out), said)
         if isinstance(fold, Side):  # the corner's fold laying the other corner is the fold in half itself
             said = [n for n in said if " already lays " not in n]
-            if not _same_fold(garment, tuple(out), folded, [(fold.pick, fold.place)]):
+            if not layout.same_fold(garment, tuple(out), folded, [(fold.pick, fold.place)]):
                 folded, said = [(fold.pick, fold.place)], []
         out += folded
         if notes is not None:
@@ -453,15 +451,15 @@ def _corner_grasps(steps: list[tuple[str, str]], garment: str) -> list[tuple[str
     parts the double straight, double triangle and four corners folds grasp."""
     out: list[tuple[str, str]] = []
     for pick, place in steps:
-        state = layout.after(garment, tuple(out)) if pick in EDGE_CORNERS else None  # asked only here
-        for corner in EDGE_CORNERS.get(pick, ()):
+        if pick in EDGE_CORNERS:  # the simulator is asked only for these steps
+            done = tuple(out)
+            state = layout.after(garment, done)
             move = keypoint_xy(state, place) - keypoint_xy(state, pick)
-            to = keypoint_xy(state, corner) + move
-            near = [k for k in keypoint_names(garment) if np.linalg.norm(keypoint_xy(state, k) - to) < layout.STACK_M]
-            there = min(near, key=lambda k: float(state.height[state.keypoints[k]]), default=None)  # beneath
-            if there not in (None, corner) and _same_fold(garment, tuple(out), [(corner, there)], [(pick, place)]):
-                pick, place = corner, there
-                break
+            for corner in EDGE_CORNERS[pick]:
+                there = next(iter(layout.parts_at(state, garment, keypoint_xy(state, corner) + move)), None)
+                if there not in (None, corner) and layout.same_fold(garment, done, [(corner, there)], [(pick, place)]):
+                    pick, place = corner, there
+                    break
         out.append((pick, place))
     return out
 
@@ -488,16 +486,6 @@ def _fold_group(group: list[tuple], garment: str, done: tuple, notes: list) -> l
             continue
         out.append((pick, place))
     return out
-
-
-SAME_FOLD_M = 0.0125  # the benchmark's success threshold (MPD): two folds this close are one
-
-
-def _same_fold(garment: str, done: tuple, a: list, b: list) -> bool:
-    """Whether steps `a` and `b`, each after the steps `done`, leave the planner's picture within
-    SAME_FOLD_M of each other (mean particle distance, layout.py)."""
-    one, two = layout.after(garment, done + tuple(a)), layout.after(garment, done + tuple(b))
-    return float(np.mean(np.linalg.norm(one.pos - two.pos, axis=1))) < SAME_FOLD_M
 
 
 def _with_task(clauses: list[Clause], steps: list[tuple], garment: str) -> str | None:
